@@ -1,0 +1,333 @@
+#include "acquire/patterns.h"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <set>
+
+#include "io/atomic.h"
+
+#include "util/error.h"
+#include "util/rng.h"
+
+namespace tl::acquire {
+namespace {
+
+int anchor_radius_for(int r) { return std::max(r + 2, static_cast<int>(std::lround(1.75 * r))); }
+
+// Dot lattice along one axis: first centre and count, keeping anchors wholly inside the ROI.
+void lattice(int roi_start, int roi_len, int margin, int shift, int spacing, int* first,
+             int* count) {
+  *first = roi_start + margin + shift;
+  const int last_allowed = roi_start + roi_len - 1 - margin;
+  *count = *first > last_allowed ? 0 : (last_allowed - *first) / spacing + 1;
+}
+
+std::string padded(int v, int width) {
+  std::string s = std::to_string(v);
+  return std::string(std::max(0, width - static_cast<int>(s.size())), '0') + s;
+}
+
+}  // namespace
+
+const char* kind_name(PatternKind k) {
+  switch (k) {
+    case PatternKind::kBlack: return "black";
+    case PatternKind::kWhite: return "white";
+    case PatternKind::kDots: return "dots";
+    case PatternKind::kGrid: return "grid";
+  }
+  return "?";
+}
+
+bool PatternOptions::IsValid(std::string* error) const {
+  const Rect r = effective_roi();
+  auto fail = [error](std::string m) {
+    *error = std::move(m);
+    return false;
+  };
+  if (projector.w < 1 || projector.h < 1) return fail("projector size must be positive");
+  if (!r.inside(projector))
+    return fail("ROI " + to_string(r) + " lies outside the " + to_string(projector) +
+                " projector; choose an ROI within 0,0," + std::to_string(projector.w) + "," +
+                std::to_string(projector.h));
+  if (spacing < 1) return fail("grid spacing must be at least 1, got " + std::to_string(spacing));
+  if (spacing > std::min(r.w, r.h))
+    return fail("grid spacing " + std::to_string(spacing) + " is larger than the ROI (" +
+                std::to_string(r.w) + "x" + std::to_string(r.h) +
+                "); choose a spacing between 1 and " + std::to_string(std::min(r.w, r.h)));
+  if (bit_depth != 8 && bit_depth != 16)
+    return fail("bit depth must be 8 or 16, got " + std::to_string(bit_depth));
+  if (dot_radius < 1) return fail("dot radius must be at least 1, got " + std::to_string(dot_radius));
+  const int ra = anchor_radius_for(dot_radius);
+  if (dot_spacing < 2 * ra + 3)
+    return fail("dot spacing " + std::to_string(dot_spacing) + " is too small for dots of radius " +
+                std::to_string(dot_radius) + " (anchor dots of radius " + std::to_string(ra) +
+                " would touch); use a dot spacing of at least " + std::to_string(2 * ra + 3));
+  if (dot_shifts < 1 || dot_shifts > dot_spacing)
+    return fail("dot shifts must be between 1 and the dot spacing (" +
+                std::to_string(dot_spacing) + "), got " + std::to_string(dot_shifts));
+  for (int k = 0; k < dot_shifts; ++k) {
+    const int shift = k * dot_spacing / dot_shifts;
+    int first, nx, ny;
+    lattice(r.x, r.w, ra + 1, shift, dot_spacing, &first, &nx);
+    lattice(r.y, r.h, ra + 1, shift, dot_spacing, &first, &ny);
+    if (nx < 4 || ny < 4)
+      return fail("the ROI " + to_string(r) + " holds only " + std::to_string(nx) + "x" +
+                  std::to_string(ny) + " dots at dot spacing " + std::to_string(dot_spacing) +
+                  " (shift " + std::to_string(shift) +
+                  "); homography fitting needs at least 4x4: use a smaller --dot-spacing");
+  }
+  return true;
+}
+
+const Pattern& PatternSet::find(const std::string& id) const {
+  for (const Pattern& p : patterns)
+    if (p.id == id) return p;
+  throw Error("pattern " + quote(id) + " is not in the pattern set",
+              "check the pattern id against patterns.json");
+}
+
+PatternSet plan_patterns(const PatternOptions& opt) {
+  if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
+  PatternSet set;
+  set.projector = opt.projector;
+  set.roi = opt.effective_roi();
+  set.bit_depth = opt.bit_depth;
+  set.spacing = opt.spacing;
+  const Rect& r = set.roi;
+
+  Pattern black;
+  black.id = "black";
+  black.kind = PatternKind::kBlack;
+  set.patterns.push_back(black);
+  Pattern white;
+  white.id = "white";
+  white.kind = PatternKind::kWhite;
+  set.patterns.push_back(white);
+
+  const int ra = anchor_radius_for(opt.dot_radius);
+  for (int k = 0; k < opt.dot_shifts; ++k) {
+    Pattern p;
+    p.id = "dots-" + std::to_string(k);
+    p.kind = PatternKind::kDots;
+    p.shift_x = p.shift_y = k * opt.dot_spacing / opt.dot_shifts;
+    p.radius = opt.dot_radius;
+    p.anchor_radius = ra;
+    int x0, y0, nx, ny;
+    lattice(r.x, r.w, ra + 1, p.shift_x, opt.dot_spacing, &x0, &nx);
+    lattice(r.y, r.h, ra + 1, p.shift_y, opt.dot_spacing, &y0, &ny);
+    // The L of anchors: three along x, one more along y, around the lattice's middle.
+    const int ci = nx / 2 - 1, cj = ny / 2 - 1;
+    auto is_anchor = [&](int i, int j) {
+      return (j == cj && i >= ci && i <= ci + 2) || (i == ci && j == cj + 1);
+    };
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        const std::array<int, 2> c{x0 + i * opt.dot_spacing, y0 + j * opt.dot_spacing};
+        (is_anchor(i, j) ? p.anchors : p.dots).push_back(c);
+      }
+    set.patterns.push_back(std::move(p));
+  }
+
+  std::vector<Pattern> grid;
+  const int width = static_cast<int>(std::to_string(opt.spacing - 1).size());
+  for (int oy = 0; oy < opt.spacing; ++oy)
+    for (int ox = 0; ox < opt.spacing; ++ox) {
+      Pattern p;
+      p.id = "grid-" + padded(ox, width) + "-" + padded(oy, width);
+      p.kind = PatternKind::kGrid;
+      p.origin_x = r.x + ox;
+      p.origin_y = r.y + oy;
+      p.step = opt.spacing;
+      p.count_x = (r.w - ox + opt.spacing - 1) / opt.spacing;
+      p.count_y = (r.h - oy + opt.spacing - 1) / opt.spacing;
+      grid.push_back(std::move(p));
+    }
+  Rng rng(opt.seed);
+  rng.shuffle(grid);
+  for (Pattern& p : grid) set.patterns.push_back(std::move(p));
+  for (std::size_t i = 0; i < set.patterns.size(); ++i) set.patterns[i].order = static_cast<int>(i);
+  return set;
+}
+
+cv::Mat render_pattern(const PatternSet& set, const Pattern& p) {
+  const int type = set.bit_depth == 16 ? CV_16UC1 : CV_8UC1;
+  const double white = set.white_level();
+  cv::Mat img(set.projector.h, set.projector.w, type, cv::Scalar(0));
+  switch (p.kind) {
+    case PatternKind::kBlack:
+      break;
+    case PatternKind::kWhite:
+      img.setTo(cv::Scalar(white));
+      break;
+    case PatternKind::kGrid:
+      for (int j = 0; j < p.count_y; ++j)
+        for (int i = 0; i < p.count_x; ++i) {
+          const int x = p.origin_x + i * p.step, y = p.origin_y + j * p.step;
+          if (type == CV_16UC1)
+            img.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(white);
+          else
+            img.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(white);
+        }
+      break;
+    case PatternKind::kDots: {
+      // A pixel is lit when its centre is within the radius: (x-cx)^2 + (y-cy)^2 <= r^2.
+      auto disc = [&](const std::array<int, 2>& c, int radius) {
+        for (int dy = -radius; dy <= radius; ++dy)
+          for (int dx = -radius; dx <= radius; ++dx) {
+            if (dx * dx + dy * dy > radius * radius) continue;
+            const int x = c[0] + dx, y = c[1] + dy;
+            if (type == CV_16UC1)
+              img.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(white);
+            else
+              img.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(white);
+          }
+      };
+      for (const auto& c : p.dots) disc(c, p.radius);
+      for (const auto& c : p.anchors) disc(c, p.anchor_radius);
+      break;
+    }
+  }
+  return img;
+}
+
+void to_json(const PatternSet& set, io::Json& out) {
+  out["projector"] = {set.projector.w, set.projector.h};
+  out["roi"] = {set.roi.x, set.roi.y, set.roi.w, set.roi.h};
+  out["bit_depth"] = set.bit_depth;
+  out["white_level"] = set.white_level();
+  out["spacing"] = set.spacing;
+  io::Json list = io::Json::array();
+  for (const Pattern& p : set.patterns) {
+    io::Json j;
+    j["id"] = p.id;
+    j["file"] = p.file();
+    j["kind"] = kind_name(p.kind);
+    j["order"] = p.order;
+    switch (p.kind) {
+      case PatternKind::kBlack:
+        j["rule"] = {{"type", "fill"}, {"value", 0}};
+        break;
+      case PatternKind::kWhite:
+        j["rule"] = {{"type", "fill"}, {"value", set.white_level()}};
+        break;
+      case PatternKind::kGrid:
+        j["offset"] = {p.origin_x - set.roi.x, p.origin_y - set.roi.y};
+        j["rule"] = {{"type", "lattice"},
+                     {"origin", {p.origin_x, p.origin_y}},
+                     {"step", p.step},
+                     {"count", {p.count_x, p.count_y}}};
+        break;
+      case PatternKind::kDots:
+        j["shift"] = {p.shift_x, p.shift_y};
+        j["rule"] = {{"type", "dots"},
+                     {"radius", p.radius},
+                     {"anchor_radius", p.anchor_radius},
+                     {"centers", p.dots},
+                     {"anchors", p.anchors}};
+        break;
+    }
+    list.push_back(std::move(j));
+  }
+  out["patterns"] = std::move(list);
+}
+
+PatternSet pattern_set_from_json(const io::Json& doc, const std::string& source) {
+  PatternSet set;
+  try {
+    const auto& pr = doc.at("projector");
+    set.projector = {pr.at(0).get<int>(), pr.at(1).get<int>()};
+    const auto& roi = doc.at("roi");
+    set.roi = {roi.at(0).get<int>(), roi.at(1).get<int>(), roi.at(2).get<int>(),
+               roi.at(3).get<int>()};
+    set.bit_depth = doc.at("bit_depth").get<int>();
+    set.spacing = doc.at("spacing").get<int>();
+    for (const auto& j : doc.at("patterns")) {
+      Pattern p;
+      p.id = j.at("id").get<std::string>();
+      p.order = j.at("order").get<int>();
+      const std::string kind = j.at("kind").get<std::string>();
+      const auto& rule = j.at("rule");
+      if (kind == "black") {
+        p.kind = PatternKind::kBlack;
+      } else if (kind == "white") {
+        p.kind = PatternKind::kWhite;
+      } else if (kind == "grid") {
+        p.kind = PatternKind::kGrid;
+        p.origin_x = rule.at("origin").at(0).get<int>();
+        p.origin_y = rule.at("origin").at(1).get<int>();
+        p.step = rule.at("step").get<int>();
+        p.count_x = rule.at("count").at(0).get<int>();
+        p.count_y = rule.at("count").at(1).get<int>();
+      } else if (kind == "dots") {
+        p.kind = PatternKind::kDots;
+        p.shift_x = j.at("shift").at(0).get<int>();
+        p.shift_y = j.at("shift").at(1).get<int>();
+        p.radius = rule.at("radius").get<int>();
+        p.anchor_radius = rule.at("anchor_radius").get<int>();
+        p.dots = rule.at("centers").get<std::vector<std::array<int, 2>>>();
+        p.anchors = rule.at("anchors").get<std::vector<std::array<int, 2>>>();
+      } else {
+        throw Error(quote(source) + ": pattern " + quote(p.id) + " has unknown kind " +
+                        quote(kind),
+                    "re-create the pattern set with proj-pattern");
+      }
+      set.patterns.push_back(std::move(p));
+    }
+  } catch (const io::Json::exception& e) {
+    throw Error(quote(source) + " is not a valid pattern set (" + e.what() + ")",
+                "re-create it with proj-pattern");
+  }
+  return set;
+}
+
+PatternWriteStats write_pattern_images(const PatternSet& set, const std::filesystem::path& dir,
+                                       const std::vector<std::string>& stale,
+                                       const Progress& progress) {
+  const int n = static_cast<int>(set.patterns.size());
+  std::vector<std::vector<unsigned char>> png(n);
+  std::vector<std::string> failure(n);
+  int done = 0;
+  bool cancelled = false;
+#pragma omp parallel for schedule(dynamic)
+  for (int i = 0; i < n; ++i) {
+    try {
+      if (!cv::imencode(".png", render_pattern(set, set.patterns[i]), png[i],
+                        {cv::IMWRITE_PNG_COMPRESSION, 6}))
+        failure[i] = "OpenCV could not encode pattern " + quote(set.patterns[i].id) + " as PNG";
+    } catch (const std::exception& e) {
+      failure[i] = e.what();
+    }
+#pragma omp critical
+    {
+      ++done;
+      if (progress && !cancelled) cancelled = !progress(0.95 * done / n, "encoding");
+    }
+  }
+  if (cancelled) throw Cancelled();
+  for (const std::string& f : failure)
+    if (!f.empty()) throw Error(f);
+
+  PatternWriteStats stats;
+  std::set<std::string> current;
+  for (int i = 0; i < n; ++i) {
+    const std::string file = set.patterns[i].file();
+    current.insert(file);
+    const auto& bytes = png[i];
+    const auto r = io::write_file_atomic(
+        dir / file, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+    (r == io::CommitResult::kWritten ? stats.written : stats.unchanged)++;
+  }
+  for (const std::string& old : stale) {
+    // Only plain file names of this folder: a doctored manifest must not delete elsewhere.
+    if (old.find('/') != std::string::npos || old.empty() || old[0] == '.') continue;
+    std::error_code ec;
+    if (!current.count(old) && std::filesystem::remove(dir / old, ec)) ++stats.removed;
+  }
+  report(progress, 1.0, "written");
+  return stats;
+}
+
+}  // namespace tl::acquire

@@ -1,0 +1,95 @@
+#pragma once
+// The projector pattern set of an acquisition (Peers et al. 2006, section 4).
+//
+// Inside a region of interest (ROI) of the projector:
+//   grid    one lit pixel every S pixels in x and y; S x S patterns cover all offsets, shown in
+//           a seeded random order (limits the effect of drift in projector intensity)
+//   dots    regular dots of radius r and spacing D for the homography, in several sub-spacing
+//           shifts; in each, an L of larger "anchor" dots (arms of 2 and 1 dots) breaks the
+//           lattice's symmetry so a camera image that is rotated or mirrored still matches
+//   white   the whole projector lit (flat field, white balance)
+//   black   nothing lit (black level, background light)
+// plan_patterns() decides every pattern; render_pattern() draws one; patterns.json (kind
+// "patterns/1") records the plan so later tools know exactly which pixels were lit.
+
+#include <array>
+#include <cstdint>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "io/manifest.h"
+#include "util/progress.h"
+#include "util/types.h"
+
+namespace tl::acquire {
+
+struct PatternOptions {
+  Size projector{1024, 768};
+  Rect roi{};           // empty: the whole projector
+  int spacing = 21;     // grid spacing S (pixels); S*S grid patterns
+  int dot_radius = 3;   // dot radius r (pixels)
+  int dot_spacing = 32; // dot lattice spacing D (pixels)
+  int dot_shifts = 4;   // dot patterns, shifted by k*D/shifts in x and y
+  int bit_depth = 8;    // 8 or 16
+  std::uint64_t seed = 1;
+
+  // The ROI in use: `roi`, or the whole projector when it is empty.
+  Rect effective_roi() const { return roi.empty() ? Rect{0, 0, projector.w, projector.h} : roi; }
+  // False with a message saying what is wrong and what to do.
+  bool IsValid(std::string* error) const;
+};
+
+enum class PatternKind { kBlack, kWhite, kDots, kGrid };
+const char* kind_name(PatternKind k);
+
+struct Pattern {
+  std::string id;  // "black", "white", "dots-2", "grid-03-17" (x offset, y offset)
+  PatternKind kind = PatternKind::kBlack;
+  int order = 0;   // position in the display sequence
+  // Grid: lit pixels at (origin.x + i*step, origin.y + j*step), i < count_x, j < count_y.
+  int origin_x = 0, origin_y = 0, step = 0, count_x = 0, count_y = 0;
+  // Dots: shift of this pattern, centres of the regular dots and of the anchor dots.
+  int shift_x = 0, shift_y = 0;
+  int radius = 0, anchor_radius = 0;
+  std::vector<std::array<int, 2>> dots, anchors;
+
+  std::string file() const { return id + ".png"; }
+};
+
+struct PatternSet {
+  Size projector;
+  Rect roi;
+  int bit_depth = 8;
+  int spacing = 0;
+  std::vector<Pattern> patterns;  // in display order: black, white, dots, then grid (shuffled)
+
+  int white_level() const { return bit_depth == 16 ? 65535 : 255; }
+  const Pattern& find(const std::string& id) const;  // throws tl::Error when absent
+};
+
+// Decides every pattern. Throws tl::UsageError when !opt.IsValid().
+PatternSet plan_patterns(const PatternOptions& opt);
+
+// Draws one pattern at projector resolution: CV_8UC1 or CV_16UC1.
+cv::Mat render_pattern(const PatternSet& set, const Pattern& p);
+
+// The plan as kind-specific manifest fields ("projector", "roi", "bit_depth", "spacing",
+// "patterns"), and back (throws tl::Error naming `source` when a field is missing or wrong).
+void to_json(const PatternSet& set, io::Json& out);
+PatternSet pattern_set_from_json(const io::Json& doc, const std::string& source);
+
+struct PatternWriteStats {
+  int written = 0;    // files replaced or new
+  int unchanged = 0;  // byte-identical files kept as they were (restat)
+  int removed = 0;    // files of an earlier set that this set no longer has
+};
+
+// Writes every pattern as `<dir>/<id>.png`. All images are encoded first (in parallel), then
+// each is committed atomically, so a run killed while encoding leaves the old files untouched.
+// `stale` lists files (relative to `dir`) of an earlier set; those not in this set are removed.
+PatternWriteStats write_pattern_images(const PatternSet& set, const std::filesystem::path& dir,
+                                       const std::vector<std::string>& stale,
+                                       const Progress& progress = {});
+
+}  // namespace tl::acquire

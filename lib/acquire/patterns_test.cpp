@@ -1,0 +1,156 @@
+#include "acquire/patterns.h"
+
+#include <gtest/gtest.h>
+
+#include <set>
+
+#include "util/error.h"
+
+namespace tl::acquire {
+namespace {
+
+PatternOptions small() {
+  PatternOptions o;
+  o.projector = {320, 240};
+  o.roi = {40, 30, 200, 160};
+  o.spacing = 7;
+  o.dot_spacing = 24;
+  return o;
+}
+
+TEST(Patterns, GridCoversEveryRoiPixelExactlyOnce) {
+  const PatternSet set = plan_patterns(small());
+  const Rect roi = set.roi;
+  std::vector<int> hits(set.projector.w * set.projector.h, 0);
+  int grid = 0;
+  for (const Pattern& p : set.patterns) {
+    if (p.kind != PatternKind::kGrid) continue;
+    ++grid;
+    const cv::Mat img = render_pattern(set, p);
+    for (int y = 0; y < img.rows; ++y)
+      for (int x = 0; x < img.cols; ++x)
+        if (img.at<std::uint8_t>(y, x)) {
+          ASSERT_TRUE(roi.contains(x, y)) << p.id << " lights " << x << "," << y;
+          EXPECT_EQ(img.at<std::uint8_t>(y, x), 255);
+          ++hits[y * img.cols + x];
+        }
+  }
+  EXPECT_EQ(grid, 49);
+  for (int y = roi.y; y < roi.y + roi.h; ++y)
+    for (int x = roi.x; x < roi.x + roi.w; ++x) ASSERT_EQ(hits[y * set.projector.w + x], 1);
+}
+
+TEST(Patterns, DisplayOrderIsSeededAndCompleteAndKeepsCalibrationFirst) {
+  PatternOptions o = small();
+  const PatternSet a = plan_patterns(o), b = plan_patterns(o);
+  o.seed = 2;
+  const PatternSet c = plan_patterns(o);
+  std::vector<std::string> ia, ib, ic;
+  for (std::size_t i = 0; i < a.patterns.size(); ++i) {
+    EXPECT_EQ(a.patterns[i].order, static_cast<int>(i));
+    ia.push_back(a.patterns[i].id);
+    ib.push_back(b.patterns[i].id);
+    ic.push_back(c.patterns[i].id);
+  }
+  EXPECT_EQ(ia, ib);
+  EXPECT_NE(ia, ic);
+  EXPECT_EQ(ia[0], "black");
+  EXPECT_EQ(ia[1], "white");
+  EXPECT_EQ(ia[2], "dots-0");
+  EXPECT_EQ(std::set<std::string>(ia.begin(), ia.end()).size(), ia.size());
+  // Shuffled, not in raster order.
+  EXPECT_NE(ia[6], "grid-0-0");
+}
+
+TEST(Patterns, DotsAreInsideTheRoiWithAnAsymmetricAnchor) {
+  const PatternSet set = plan_patterns(small());
+  int dot_patterns = 0;
+  for (const Pattern& p : set.patterns) {
+    if (p.kind != PatternKind::kDots) continue;
+    ++dot_patterns;
+    ASSERT_EQ(p.anchors.size(), 4u);
+    const cv::Mat img = render_pattern(set, p);
+    for (const auto& c : p.anchors) EXPECT_EQ(img.at<std::uint8_t>(c[1], c[0]), 255);
+    for (const auto& c : p.dots) {
+      EXPECT_TRUE(set.roi.contains(c[0] - p.anchor_radius, c[1] - p.anchor_radius));
+      EXPECT_TRUE(set.roi.contains(c[0] + p.anchor_radius, c[1] + p.anchor_radius));
+      EXPECT_EQ(img.at<std::uint8_t>(c[1], c[0]), 255);
+    }
+    // Lit area: regular discs plus larger anchors, nothing else.
+    const int lit = cv::countNonZero(img);
+    auto disc = [](int r) {
+      int n = 0;
+      for (int y = -r; y <= r; ++y)
+        for (int x = -r; x <= r; ++x) n += x * x + y * y <= r * r;
+      return n;
+    };
+    EXPECT_EQ(lit, static_cast<int>(p.dots.size()) * disc(p.radius) + 4 * disc(p.anchor_radius));
+    // The L: three anchors in a row, the fourth below the first.
+    EXPECT_EQ(p.anchors[0][1], p.anchors[1][1]);
+    EXPECT_EQ(p.anchors[1][1], p.anchors[2][1]);
+    EXPECT_EQ(p.anchors[3][0], p.anchors[0][0]);
+    EXPECT_GT(p.anchors[3][1], p.anchors[0][1]);
+  }
+  EXPECT_EQ(dot_patterns, 4);
+}
+
+TEST(Patterns, WhiteBlackAndSixteenBit) {
+  PatternOptions o = small();
+  o.bit_depth = 16;
+  const PatternSet set = plan_patterns(o);
+  const cv::Mat w = render_pattern(set, set.find("white")), b = render_pattern(set, set.find("black"));
+  EXPECT_EQ(w.type(), CV_16UC1);
+  EXPECT_EQ(cv::countNonZero(w == 65535), 320 * 240);
+  EXPECT_EQ(cv::countNonZero(b), 0);
+  EXPECT_THROW(set.find("grid-99-99"), Error);
+}
+
+TEST(Patterns, InvalidOptionsSayWhatToDo) {
+  auto why = [](PatternOptions o) {
+    std::string e;
+    EXPECT_FALSE(o.IsValid(&e));
+    EXPECT_THROW(plan_patterns(o), UsageError);
+    return e;
+  };
+  PatternOptions o = small();
+  o.spacing = 0;
+  EXPECT_NE(why(o).find("at least 1"), std::string::npos);
+  o = small();
+  o.spacing = 161;
+  EXPECT_NE(why(o).find("larger than the ROI"), std::string::npos);
+  o = small();
+  o.roi = {300, 0, 100, 100};
+  EXPECT_NE(why(o).find("outside the 320x240 projector"), std::string::npos);
+  o = small();
+  o.roi = {-1, 0, 100, 100};
+  EXPECT_NE(why(o).find("outside"), std::string::npos);
+  o = small();
+  o.bit_depth = 12;
+  EXPECT_NE(why(o).find("8 or 16"), std::string::npos);
+  o = small();
+  o.dot_spacing = 8;
+  EXPECT_NE(why(o).find("too small"), std::string::npos);
+  o = small();
+  o.dot_spacing = 60;
+  EXPECT_NE(why(o).find("4x4"), std::string::npos);
+}
+
+TEST(Patterns, JsonRoundTrip) {
+  const PatternSet set = plan_patterns(small());
+  io::Json j;
+  to_json(set, j);
+  const PatternSet back = pattern_set_from_json(j, "patterns.json");
+  ASSERT_EQ(back.patterns.size(), set.patterns.size());
+  EXPECT_EQ(back.roi, set.roi);
+  EXPECT_EQ(back.projector, set.projector);
+  for (std::size_t i = 0; i < set.patterns.size(); ++i) {
+    const cv::Mat a = render_pattern(set, set.patterns[i]);
+    const cv::Mat b = render_pattern(back, back.patterns[i]);
+    EXPECT_EQ(cv::countNonZero(a != b), 0) << set.patterns[i].id;
+  }
+  j["patterns"][3].erase("rule");
+  EXPECT_THROW(pattern_set_from_json(j, "patterns.json"), Error);
+}
+
+}  // namespace
+}  // namespace tl::acquire

@@ -1,0 +1,94 @@
+#include "io/manifest.h"
+
+#include <charconv>
+
+#include "io/hash.h"
+#include "util/error.h"
+#include "util/version.h"
+
+namespace tl::io {
+
+fs::path manifest_path(const fs::path& data) { return fs::path(data.string() + ".json"); }
+
+Manifest::Manifest(std::string schema, std::string tool, std::vector<std::string> command,
+                   Json params) {
+  doc_["schema"] = std::move(schema);
+  doc_["tool"] = std::move(tool);
+  doc_["version"] = kVersion;
+  doc_["command"] = std::move(command);
+  doc_["params"] = std::move(params);
+  doc_["inputs"] = Json::array();
+  doc_["outputs"] = Json::array();
+  doc_["stats"] = Json::object();
+  doc_["timing"] = Json::object();
+}
+
+void Manifest::add_input(const fs::path& path) {
+  doc_["inputs"].push_back({{"path", path.string()}, {"hash", hash_file(path)}});
+}
+
+void Manifest::add_output(const fs::path& path, const std::vector<std::size_t>& shape,
+                          const std::string& dtype, const fs::path& relative_to) {
+  Json o;
+  o["path"] = relative_to.empty() ? path.string() : path.lexically_relative(relative_to).string();
+  o["hash"] = hash_file(path);
+  if (!shape.empty()) o["shape"] = shape;
+  if (!dtype.empty()) o["dtype"] = dtype;
+  doc_["outputs"].push_back(std::move(o));
+}
+
+CommitResult Manifest::write(const fs::path& path) const {
+  std::error_code ec;
+  if (fs::is_regular_file(path, ec)) {
+    try {
+      Json old = Json::parse(read_file(path));
+      Json now = doc_;
+      if (old.is_object()) old.erase("timing");
+      now.erase("timing");
+      if (old == now) return CommitResult::kUnchanged;
+    } catch (const std::exception&) {
+      // An unreadable old manifest is simply replaced.
+    }
+  }
+  return write_file_atomic(path, doc_.dump(2) + "\n");
+}
+
+Json read_manifest(const fs::path& path, const std::string& expected_kind, int max_version) {
+  std::error_code ec;
+  if (!fs::exists(path, ec))
+    throw Error("manifest " + quote(path.string()) + " does not exist",
+                "every input needs the .json manifest its tool wrote beside it; re-run that tool");
+  Json doc;
+  try {
+    doc = Json::parse(read_file(path));
+  } catch (const Json::parse_error& e) {
+    throw Error("manifest " + quote(path.string()) + " is not valid JSON (at byte " +
+                    std::to_string(e.byte) + ")",
+                "re-run the tool that wrote it");
+  }
+  if (!doc.is_object() || !doc.contains("schema") || !doc["schema"].is_string())
+    throw Error("manifest " + quote(path.string()) + " has no \"schema\" field",
+                "this is not a translucent manifest; re-run the tool that wrote it");
+  const std::string schema = doc["schema"];
+  const auto slash = schema.rfind('/');
+  int version = 0;
+  const std::string kind = schema.substr(0, slash);
+  const char* vbeg = schema.data() + (slash == std::string::npos ? schema.size() : slash + 1);
+  const auto [ptr, err] = std::from_chars(vbeg, schema.data() + schema.size(), version);
+  if (slash == std::string::npos || err != std::errc() || ptr != schema.data() + schema.size())
+    throw Error("manifest " + quote(path.string()) + " has a malformed schema id " +
+                    quote(schema),
+                "expected '<kind>/<version>'");
+  if (kind != expected_kind)
+    throw Error("manifest " + quote(path.string()) + " is a " + quote(schema) +
+                    " manifest, expected " + quote(expected_kind + "/" + std::to_string(max_version)),
+                "check that you passed the right file");
+  if (version < 1 || version > max_version)
+    throw Error("manifest " + quote(path.string()) + " is " + quote(schema) +
+                    ", newer than this build reads (" + expected_kind + "/" +
+                    std::to_string(max_version) + ")",
+                "upgrade translucent or re-run the tool that wrote it");
+  return doc;
+}
+
+}  // namespace tl::io

@@ -1,0 +1,94 @@
+#include "io/manifest.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include "io/hash.h"
+#include "util/error.h"
+
+namespace tl::io {
+namespace {
+
+class ManifestTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("tl-manifest-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path dir_;
+};
+
+TEST(Hash, KnownSha256) {
+  EXPECT_EQ(hash_bytes("abc"),
+            "sha256:ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
+  EXPECT_EQ(hash_bytes(""),
+            "sha256:e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
+}
+
+TEST_F(ManifestTest, FileHashStreamsAndMatchesBytes) {
+  std::string big(3 << 20, 'q');  // several read buffers
+  big[12345] = 'z';
+  write_file_atomic(dir_ / "big", big);
+  EXPECT_EQ(hash_file(dir_ / "big"), hash_bytes(big));
+  EXPECT_THROW(hash_file(dir_ / "missing"), Error);
+}
+
+TEST_F(ManifestTest, EnvelopeAndRoundTrip) {
+  write_file_atomic(dir_ / "in.bin", "input");
+  write_file_atomic(dir_ / "out.bin", "output");
+  Manifest m("responses/1", "rig-sim", {"rig-sim", "truth"}, {{"kernel", 15}});
+  m.add_input(dir_ / "in.bin");
+  m.add_output(dir_ / "out.bin", {4, 5}, "float32", dir_);
+  m.stats()["n"] = 3;
+  m.timing()["seconds"] = 0.5;
+  m.write(dir_ / "out.bin.json");
+  const Json doc = read_manifest(dir_ / "out.bin.json", "responses");
+  EXPECT_EQ(doc["tool"], "rig-sim");
+  EXPECT_EQ(doc["params"]["kernel"], 15);
+  EXPECT_EQ(doc["inputs"][0]["hash"], hash_bytes("input"));
+  EXPECT_EQ(doc["outputs"][0]["path"], "out.bin");
+  EXPECT_EQ(doc["outputs"][0]["shape"], Json({4, 5}));
+  EXPECT_EQ(manifest_path("a/b.h5"), fs::path("a/b.h5.json"));
+}
+
+TEST_F(ManifestTest, RestatIgnoresTimingOnly) {
+  const fs::path p = dir_ / "x.json";
+  Manifest m("patterns/1", "proj-pattern");
+  m.timing()["seconds"] = 1.0;
+  EXPECT_EQ(m.write(p), CommitResult::kWritten);
+  m.timing()["seconds"] = 2.0;
+  EXPECT_EQ(m.write(p), CommitResult::kUnchanged);
+  m.stats()["count"] = 1;
+  EXPECT_EQ(m.write(p), CommitResult::kWritten);
+}
+
+TEST_F(ManifestTest, RejectsNonJsonWrongKindAndNewerVersion) {
+  write_file_atomic(dir_ / "text.json", "not json {");
+  write_file_atomic(dir_ / "array.json", "[1, 2]");
+  Manifest("clusters/1", "cluster").write(dir_ / "clusters.json");
+  Manifest("responses/7", "future").write(dir_ / "future.json");
+  Manifest("responses", "bad").write(dir_ / "malformed.json");
+  auto message = [&](const char* file) {
+    try {
+      read_manifest(dir_ / file, "responses");
+    } catch (const Error& e) {
+      return e.message();
+    }
+    return std::string("no error");
+  };
+  EXPECT_NE(message("text.json").find("not valid JSON"), std::string::npos);
+  EXPECT_NE(message("array.json").find("no \"schema\""), std::string::npos);
+  EXPECT_NE(message("clusters.json").find("'clusters/1' manifest, expected 'responses/1'"),
+            std::string::npos);
+  EXPECT_NE(message("future.json").find("newer than this build reads"), std::string::npos);
+  EXPECT_NE(message("malformed.json").find("malformed schema id"), std::string::npos);
+  EXPECT_NE(message("missing.json").find("does not exist"), std::string::npos);
+  EXPECT_NE(message("text.json").find("text.json"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace tl::io

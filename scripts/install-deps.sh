@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# Installs the Debian packages translucent needs, and only those that are missing.
+# Idempotent: a second run installs nothing and makes no network access.
+#   scripts/install-deps.sh          install what is missing (needs root or sudo)
+#   scripts/install-deps.sh --check  exit 0 when nothing is missing, 1 otherwise
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config
+  libopenexr-dev
+  libopencv-dev
+  libaravis-dev aravis-tools libusb-1.0-0-dev
+  libhdf5-dev hdf5-tools
+  nlohmann-json3-dev
+  libceres-dev libeigen3-dev
+  libcli11-dev
+  libssl-dev
+  libgtest-dev libgmock-dev libbenchmark-dev
+  libpng-dev
+  bats bats-support bats-assert bats-file
+  python3 python3-jsonschema
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  status=$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null || true)
+  [[ $status == "install ok installed" ]] || missing+=("$p")
+done
+
+if [[ ${1:-} == --check ]]; then
+  if ((${#missing[@]})); then
+    echo "missing: ${missing[*]}" >&2
+    exit 1
+  fi
+  exit 0
+fi
+
+if ((${#missing[@]} == 0)); then
+  exit 0
+fi
+
+echo "install-deps: installing ${missing[*]}" >&2
+sudo=()
+if ((EUID != 0)); then
+  command -v sudo >/dev/null || {
+    echo "install-deps: error: not root and no sudo; install as root: apt-get install ${missing[*]}" >&2
+    exit 1
+  }
+  sudo=(sudo)
+fi
+export DEBIAN_FRONTEND=noninteractive
+"${sudo[@]}" apt-get update -q
+"${sudo[@]}" apt-get install -y -q --no-install-recommends "${missing[@]}"
