@@ -146,13 +146,13 @@ CLI::Option* Tool::flag(const std::string& flags, bool& value, const std::string
   return opt;
 }
 
-void Tool::describe_output(const std::string& help, const fs::path& default_path) {
+void Tool::describe_output(const std::string& help, const fs::path& default_path, bool required) {
   output_->description(help);
   std_.output = default_path;
-  if (default_path.empty())
-    output_->required();
-  else
+  if (!default_path.empty())
     output_->default_str(default_path.string());
+  else if (required)
+    output_->required();
 }
 
 io::Json Tool::params() const {

@@ -54,8 +54,11 @@ class Tool {
   CLI::Option* option(const std::string& flags, Rect& value, const std::string& help);
   CLI::Option* flag(const std::string& flags, bool& value, const std::string& help);
 
-  // The output option's help text and default (every tool has -o; empty: required).
-  void describe_output(const std::string& help, const fs::path& default_path = {});
+  // The output option's help text and default (every tool has -o). An empty default makes
+  // -o required, unless `required` is false: then standard().output stays empty without -o
+  // (for tools whose output may go to stdout instead).
+  void describe_output(const std::string& help, const fs::path& default_path = {},
+                       bool required = true);
 
   // Parses argv and runs `body`; returns the exit code. Exceptions are caught here.
   int run(int argc, char** argv, const std::function<void()>& body);

@@ -490,6 +490,25 @@ bool Attributes::has(const std::string& name) const {
                context_ + ": cannot look for attribute " + quote(name), kCorrupt) > 0;
 }
 
+std::vector<std::string> Attributes::names() const {
+  quiet_hdf5_errors();
+  std::vector<std::string> names;
+  check(H5Aiterate2(
+            owner_, H5_INDEX_NAME, H5_ITER_INC, nullptr,
+            [](hid_t, const char* name, const H5A_info_t*, void* out) noexcept -> herr_t {
+              try {
+                static_cast<std::vector<std::string>*>(out)->emplace_back(name);
+                return 0;
+              } catch (...) {  // no exception may cross HDF5's C frames
+                return -1;
+              }
+            },
+            &names),
+        context_ + ": cannot list its attributes", kCorrupt);
+  std::ranges::sort(names);
+  return names;
+}
+
 std::string Attributes::get_string(const std::string& name) const {
   return read_string(open_attribute(owner_, context_, name));
 }
@@ -641,6 +660,35 @@ bool File::has_dataset(const std::string& dataset) const {
                             context_ + ": cannot open " + quote(path), kCorrupt),
                       H5Oclose);
   return H5Iget_type(object.get()) == H5I_DATASET;
+}
+
+std::vector<std::string> File::datasets() const {
+  quiet_hdf5_errors();
+  const hid_t file = open_id(handle_, context_);
+  std::vector<std::string> found;
+  // H5Lvisit rather than H5Ovisit: H5Ovisit's object info changed between 1.10 and 1.12,
+  // while the link type, all this reads, is in every version of H5L_info_t. An object that
+  // will not open stops the walk: damage, reported below.
+  check(
+      H5Lvisit(
+          file, H5_INDEX_NAME, H5_ITER_INC,
+          [](hid_t group, const char* name, const H5L_info_t* info, void* out) noexcept -> herr_t {
+            if (info->type != H5L_TYPE_HARD) return 0;
+            const hid_t object = H5Oopen(group, name, H5P_DEFAULT);
+            if (object < 0) return -1;
+            const bool dataset = H5Iget_type(object) == H5I_DATASET;
+            H5Oclose(object);
+            try {  // no exception may cross HDF5's C frames
+              if (dataset) static_cast<std::vector<std::string>*>(out)->push_back(absolute(name));
+              return 0;
+            } catch (...) {
+              return -1;
+            }
+          },
+          &found),
+      context_ + ": cannot list its datasets", kCorrupt);
+  std::ranges::sort(found);
+  return found;
 }
 
 Dataset File::create_dataset(const std::string& name, DType dtype, const Shape& shape,

@@ -74,6 +74,8 @@ class Attributes {
   void set(const std::string& name, const std::vector<std::int64_t>& values);
 
   bool has(const std::string& name) const;
+  // Names of every attribute, sorted. Throws tl::Error when they cannot be read (damage).
+  std::vector<std::string> names() const;
   // Each throws tl::Error when the attribute is missing or of another kind.
   std::string get_string(const std::string& name) const;
   double get_double(const std::string& name) const;
@@ -145,6 +147,9 @@ class File : public Attributes {
   const fs::path& path() const { return path_; }
 
   bool has_dataset(const std::string& dataset) const;
+  // Absolute paths ("/a/b") of every dataset in every group, sorted. Follows hard links only,
+  // so a dataset linked twice is listed under both names. Throws tl::Error for damage.
+  std::vector<std::string> datasets() const;
   // Creates a chunked, compressed dataset; intermediate groups in `name` are created.
   Dataset create_dataset(const std::string& name, DType dtype, const Shape& shape,
                          const DatasetOptions& opt = {});

@@ -209,6 +209,25 @@ TEST_F(H5Dataset, NestedNamesCreateGroups) {
   EXPECT_EQ(f.dataset("a/b/c").read_all<std::uint16_t>(), (std::vector<std::uint16_t>{1, 2, 3}));
 }
 
+TEST_F(H5Dataset, DatasetsListsEveryDatasetSortedButNotGroupsOrSoftLinks) {
+  const fs::path p = dir_ / "listing.h5";
+  {
+    File f = File::create(p);
+    EXPECT_TRUE(f.datasets().empty());
+    for (const char* name : {"/z", "/a/y", "/a/b/c", "/a/x", "/a0"})
+      f.create_dataset(name, DType::kUInt8, {1});
+    f.close();
+  }
+  {
+    const Handle file(H5Fopen(p.c_str(), H5F_ACC_RDWR, H5P_DEFAULT), H5Fclose);
+    ASSERT_GE(H5Lcreate_soft("/z", file.get(), "/soft", H5P_DEFAULT, H5P_DEFAULT), 0);
+    ASSERT_GE(H5Lcreate_hard(file.get(), "/z", file.get(), "/a/hard", H5P_DEFAULT, H5P_DEFAULT), 0);
+  }
+  const File f = File::open(p);
+  EXPECT_EQ(f.datasets(),
+            (std::vector<std::string>{"/a/b/c", "/a/hard", "/a/x", "/a/y", "/a0", "/z"}));
+}
+
 TEST_F(H5Dataset, ChunkRowsAreClampedAndCompressionIsOptional) {
   const fs::path p = dir_ / "options.h5";
   File f = File::create(p);
@@ -380,6 +399,24 @@ TEST_F(H5Attributes, EveryKindRoundTripsOnFileAndDataset) {
   const File f = File::open(p);
   expect_every_kind(f);
   expect_every_kind(f.dataset("/x"));
+}
+
+TEST_F(H5Attributes, NamesListsEveryAttributeSorted) {
+  const fs::path p = dir_ / "names.h5";
+  {
+    File f = File::create(p);
+    Dataset d = f.create_dataset("/x", DType::kUInt8, {2});
+    f.create_dataset("/bare", DType::kUInt8, {2});
+    set_every_kind(f);
+    d.set("zeta", 1);
+    d.set("alpha", "a");
+    f.close();
+  }
+  const File f = File::open(p);
+  EXPECT_EQ(f.names(), (std::vector<std::string>{"empty_text", "integer", "integers", "literal",
+                                                 "real", "reals", "small", "text"}));
+  EXPECT_EQ(f.dataset("/x").names(), (std::vector<std::string>{"alpha", "zeta"}));
+  EXPECT_TRUE(f.dataset("/bare").names().empty());
 }
 
 TEST_F(H5Attributes, LargeAndEmptyArrays) {
@@ -568,6 +605,25 @@ TEST_F(H5Errors, CorruptedMetadataIsReportedNotMisread) {
   });
   EXPECT_THAT(m, HasSubstr("header.h5': cannot open '/x'"));
   EXPECT_THAT(m, HasSubstr("checksum"));
+}
+
+TEST_F(H5Errors, CorruptedMetadataStopsTheDatasetListing) {
+#if defined(__SANITIZE_ADDRESS__)
+  H5garbage_collect();  // as in CorruptedMetadataIsReportedNotMisread
+  const __lsan::ScopedDisabler hdf5_leaks;
+#endif
+  const fs::path p = write_small("listing.h5");
+  haddr_t addr = 0;
+  {
+    const Handle file(H5Fopen(p.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT), H5Fclose);
+    H5O_info_t info;
+    ASSERT_GE(H5Oget_info_by_name2(file.get(), "/x", &info, H5O_INFO_BASIC, H5P_DEFAULT), 0);
+    addr = info.addr;
+  }
+  overwrite(p, addr + 8, std::string(8, '\x5a'));
+  const std::string m = error_message([&] { File::open(p).datasets(); });
+  EXPECT_THAT(m, HasSubstr("listing.h5': cannot list its datasets"));
+  EXPECT_THAT(m, HasSubstr("damaged"));
 }
 
 TEST_F(H5Errors, ZeroByteFile) {
