@@ -1,11 +1,13 @@
 #include "io/atomic.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <array>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <random>
@@ -46,6 +48,23 @@ fs::path unique_temp_beside(const fs::path& dest) {
          ("." + dest.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" + suffix);
 }
 
+// Removes temporaries that killed writers left beside `dest`: ".<name>.tmp-<pid>-..." whose
+// process no longer runs. A live writer's temporary (another tool writing the same output)
+// is left alone.
+void sweep_stale_temporaries(const fs::path& dest) {
+  const std::string prefix = "." + dest.filename().string() + ".tmp-";
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(parent_or_dot(dest), ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind(prefix, 0) != 0) continue;
+    const std::string rest = name.substr(prefix.size());
+    const auto dash = rest.find('-');
+    if (dash == std::string::npos) continue;
+    const pid_t pid = static_cast<pid_t>(std::atol(rest.substr(0, dash).c_str()));
+    if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH) fs::remove(entry.path(), ec);
+  }
+}
+
 }  // namespace
 
 AtomicFile::AtomicFile(fs::path destination) : destination_(std::move(destination)) {
@@ -60,6 +79,7 @@ AtomicFile::AtomicFile(fs::path destination) : destination_(std::move(destinatio
   if (::access(dir.c_str(), W_OK) != 0)
     throw Error("output folder " + quote(dir.string()) + " is not writable",
                 "choose another output path or fix its permissions");
+  sweep_stale_temporaries(destination_);
   temp_ = unique_temp_beside(destination_);
 }
 

@@ -76,6 +76,10 @@ TEST_F(AtomicTest, KilledWriterLeavesOldFileWhole) {
   int status = 0;
   ::waitpid(child, &status, 0);
   EXPECT_EQ(read_file(p), "old contents");
+  EXPECT_EQ(entries(), 2);  // the dead writer's temporary
+  write_file_atomic(p, "new");
+  EXPECT_EQ(entries(), 1);  // swept by the next writer
+  EXPECT_EQ(read_file(p), "new");
 }
 
 TEST_F(AtomicTest, MissingOrUnusableFolderIsAClearError) {
