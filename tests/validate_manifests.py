@@ -1,10 +1,12 @@
 #!/usr/bin/python3
 """Validates translucent manifests against schemas/<kind>.schema.json (JSON Schema 2020-12).
 
-usage: validate_manifests.py [--strict] SCHEMA_DIR PATH...
-Each PATH is a manifest or a folder searched recursively for *.json. A JSON object with
-"schema" and "tool" keys is a manifest; others are skipped unless --strict. Exit 1 on the
-first invalid manifest, with the reason.
+usage: validate_manifests.py [--strict] [--manifests] SCHEMA_DIR PATH...
+Each PATH is a manifest or a folder searched recursively for *.json. A JSON object with a
+"schema" key ("<kind>/<n>") is validated: manifests (which also have "tool") and description
+files (material/1, rig/1); other JSON is skipped unless --strict. Exit 1 on the first
+invalid file, with the reason. --manifests skips descriptions (no "tool"): tests leave broken
+descriptions behind on purpose, but every manifest a tool writes must be valid.
 """
 import json
 import pathlib
@@ -22,15 +24,17 @@ def load_schemas(schema_dir):
     return store
 
 
-def validate(path, store, strict):
+def validate(path, store, strict, manifests_only=False):
     try:
         doc = json.loads(pathlib.Path(path).read_text())
     except (ValueError, UnicodeDecodeError) as e:
         if strict:
             return f"{path}: not JSON ({e})"
         return None
-    if not (isinstance(doc, dict) and "schema" in doc and "tool" in doc):
-        return f"{path}: not a translucent manifest" if strict else None
+    if not (isinstance(doc, dict) and isinstance(doc.get("schema"), str)):
+        return f"{path}: not a translucent manifest or description" if strict else None
+    if manifests_only and "tool" not in doc:
+        return None
     kind = str(doc["schema"]).split("/")[0]
     schema = store.get(f"{kind}.schema.json")
     if schema is None:
@@ -47,7 +51,8 @@ def validate(path, store, strict):
 
 def main(argv):
     strict = "--strict" in argv
-    args = [a for a in argv if a != "--strict"]
+    manifests_only = "--manifests" in argv
+    args = [a for a in argv if a not in ("--strict", "--manifests")]
     if len(args) < 2:
         print(__doc__, file=sys.stderr)
         return 2
@@ -59,7 +64,7 @@ def main(argv):
         for f in files:
             if any(part.startswith(".") for part in f.relative_to(t).parts) if t.is_dir() else False:
                 continue
-            problem = validate(f, store, strict)
+            problem = validate(f, store, strict, manifests_only)
             if problem:
                 print(problem, file=sys.stderr)
                 return 1

@@ -15,8 +15,8 @@ setup() {
 # Validates every translucent manifest (a JSON object with "schema" and "tool") under the
 # test's folder; a test that writes an invalid manifest fails here.
 teardown() {
-  /usr/bin/python3 "$TL_SOURCE_DIR/tests/validate_manifests.py" "$TL_SOURCE_DIR/schemas" \
-    "$BATS_TEST_TMPDIR"
+  /usr/bin/python3 "$TL_SOURCE_DIR/tests/validate_manifests.py" --manifests \
+    "$TL_SOURCE_DIR/schemas" "$BATS_TEST_TMPDIR"
 }
 
 # validate FILE...: validates the given manifests now (and fails when one is not a manifest).

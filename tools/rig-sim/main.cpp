@@ -1,0 +1,108 @@
+// rig-sim: ground-truth heterogeneous materials and the virtual projector-camera rig.
+//   rig-sim truth MATERIAL.json -o responses.h5   the ground-truth responses of a material
+#include <chrono>
+#include <cstring>
+#include <filesystem>
+#include <iostream>
+
+#include "cli/parse.h"
+#include "cli/tool.h"
+#include "io/manifest.h"
+#include "responses/responses.h"
+#include "sim/truth.h"
+#include "util/error.h"
+
+namespace fs = std::filesystem;
+using namespace tl;
+
+namespace {
+
+const char* kUsage =
+    "rig-sim: ground truth and the virtual projector-camera rig\n"
+    "Usage: rig-sim COMMAND [OPTIONS]\n\n"
+    "Commands:\n"
+    "  truth    write the ground-truth responses.h5 of a material description\n\n"
+    "Run 'rig-sim COMMAND --help' for a command's options.\n";
+
+int truth(int argc, char** argv) {
+  cli::Tool tool("rig-sim truth",
+                 "Write the ground-truth responses.h5 of a material description: Rd(xi, xo) "
+                 "from dipole profiles, material maps, albedo and light-blocking structures "
+                 "(docs/materials.md), streamed row block by row block.",
+                 "  rig-sim truth examples/materials/marble.json -o truth.h5\n"
+                 "  rig-sim truth examples/materials/marble.json --preset paper -o truth.h5\n"
+                 "  rig-sim truth checker4.json --origin 256,128 -o truth.h5   (grid at the "
+                 "rig's ROI)\n");
+  fs::path material_path;
+  std::string preset;
+  int rows_per_block = 4;
+  tool.app().add_option("material", material_path, "Material description (JSON, material/1)")
+      ->required();
+  tool.describe_output("Output responses.h5 (a manifest is written beside it as .json)");
+  tool.option("--preset", preset, "Size preset of the description (e.g. small, paper)");
+  tool.option("--rows-per-block", rows_per_block, "Grid rows computed and written at once", 1,
+              1 << 16);
+  std::string origin_text = "0,0";
+  tool.option("--origin", origin_text, "Projector pixel X,Y of grid point (0, 0): the ROI origin");
+
+  return tool.run(argc, argv, [&] {
+    const auto start = std::chrono::steady_clock::now();
+    const fs::path out = tool.standard().output;
+    io::check_output(out, tool.standard().overwrite, {material_path});
+    io::check_output(io::manifest_path(out), true, {material_path});
+    const auto comma = origin_text.find(',');
+    if (comma == std::string::npos) throw UsageError("--origin: expected X,Y, got " + quote(origin_text));
+    sim::TruthOptions opt;
+    opt.origin_x = static_cast<int>(cli::parse_int(origin_text.substr(0, comma), "--origin", 0, 1 << 20));
+    opt.origin_y = static_cast<int>(cli::parse_int(origin_text.substr(comma + 1), "--origin", 0, 1 << 20));
+    opt.rows_per_block = rows_per_block;
+    const sim::Material m = sim::load_material(material_path, preset);
+    sim::write_truth(m, out, opt, tool.progress());
+
+    const responses::Reader check(out);
+    const auto& info = check.info();
+    io::Manifest man = tool.manifest("responses/1");
+    man.add_input(material_path);
+    man.add_output(out, {std::size_t(info.height), std::size_t(info.width),
+                         std::size_t(info.kernel_size), std::size_t(info.kernel_size), 3},
+                   "float32");
+    man["material"] = m.name;
+    man["kernel_size"] = info.kernel_size;
+    man["grid"] = {info.width, info.height};
+    man["roi"] = {info.roi.x, info.roi.y, info.roi.w, info.roi.h};
+    man["pixel_pitch_mm"] = info.pixel_pitch_mm;
+    const auto energy = check.energy();
+    double emin = 1e300, emax = 0, esum = 0;
+    for (float e : energy) {
+      emin = std::min<double>(emin, e);
+      emax = std::max<double>(emax, e);
+      esum += e;
+    }
+    man.stats() = {{"points", info.width * info.height},
+                   {"bytes", info.bytes()},
+                   {"energy_min", emin},
+                   {"energy_mean", esum / energy.size()},
+                   {"energy_max", emax}};
+    man.timing()["seconds"] =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    man.write(io::manifest_path(out));
+    tool.note(std::to_string(info.width) + "x" + std::to_string(info.height) + " responses (K=" +
+              std::to_string(info.kernel_size) + ") in " + out.string());
+  });
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2 || !std::strcmp(argv[1], "--help") || !std::strcmp(argv[1], "-h")) {
+    std::cout << kUsage;
+    return argc < 2 ? 2 : 0;
+  }
+  if (!std::strcmp(argv[1], "--version")) {
+    cli::Tool("rig-sim", "").run(2, std::array<char*, 2>{argv[0], argv[1]}.data(), [] {});
+    return 0;
+  }
+  if (!std::strcmp(argv[1], "truth")) return truth(argc - 1, argv + 1);
+  std::cerr << "rig-sim: error: unknown command '" << argv[1] << "'; run 'rig-sim --help'\n";
+  return 2;
+}
