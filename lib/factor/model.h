@@ -1,0 +1,58 @@
+#pragma once
+// A factored model of Rd over the sample grid, evaluated response by response.
+//
+// The one place that says how each model turns its parameters back into Rd: the evaluation
+// tool, export-textures and relight all go through it. Every model covers the grid and
+// kernel of the responses it was fitted to (info()); response(x, y) gives the modelled K x K
+// window of the lit point (x, y) in the layout of responses.h5 ([dy + K/2][dx + K/2][rgb]).
+//
+// Support: Peers' model has one H column per exit point of the grid, so it is defined where
+// xo = xi + d lies inside the grid ("the measured support") and gives 0 elsewhere. Errors are
+// computed over that support for every model (in_support()), so models compare fairly.
+//
+// Files (kind in the root attribute "schema"; docs/formats.md):
+//   model-nmf/1    Peers et al. 2006: R~(xi, xo)_c = (sum_t F_c[i][t] H_c[t][o]) g_{l(i)}(d)_c
+//                  /F float32 [3][N][T], /H float32 [3][T][N] (N = W*H, point index y*W + x),
+//                  /labels int32 [H][W], /kernels float32 [C][K][K][3] (g, eps-floored as
+//                  fitted), /error_history float64 [iterations][3]
+//   model-svdga/1  Kurt et al.: R~'(xi, d)_c = inverse_transform(sum_j s_j f_j[i] v_j[d])
+//                  per channel (defined in factor/svdga.h)
+//   responses/1    a responses.h5 is itself a model (exact), so relight and the evaluation
+//                  tool take measured responses wherever they take a model.
+
+#include <cstddef>
+#include <filesystem>
+#include <memory>
+#include <span>
+#include <string>
+
+#include "responses/responses.h"
+
+namespace tl::factor {
+
+class Model {
+ public:
+  virtual ~Model() = default;
+  // "nmf", "svd-ga", "responses".
+  virtual std::string method() const = 0;
+  // Grid, kernel size, ROI, pixel pitch of the responses the model stands for.
+  virtual const responses::Info& info() const = 0;
+  // The modelled response of grid point (x, y): K*K*3 floats, layout of responses.h5.
+  virtual void response(int x, int y, std::span<float> out) const = 0;
+  // Bytes of the model's parameters as stored (float32), for compression ratios.
+  virtual std::size_t factored_bytes() const = 0;
+
+  // Responses of grid rows [y0, y0 + n) (n * W * K*K*3 floats), in parallel.
+  void rows(int y0, int n, std::span<float> out) const;
+};
+
+// True when the exit point (x + dx, y + dy) lies inside the grid.
+inline bool in_support(const responses::Info& info, int x, int y, int dx, int dy) {
+  return x + dx >= 0 && x + dx < info.width && y + dy >= 0 && y + dy < info.height;
+}
+
+// Opens any model file by its "schema" attribute: model-nmf/1, model-svdga/1 or
+// responses/1. Throws tl::Error naming the file for anything else.
+std::unique_ptr<Model> load_model(const std::filesystem::path& path);
+
+}  // namespace tl::factor
