@@ -45,7 +45,8 @@ def validate(path, store, strict, manifests_only=False):
     if errors:
         e = errors[0]
         where = "/".join(str(x) for x in e.path)
-        return f"{path}: invalid {doc['schema']} manifest at '{where}': {e.message}"
+        what = "manifest" if "tool" in doc else "description"
+        return f"{path}: invalid {doc['schema']} {what} at '{where}': {e.message}"
     return None
 
 

@@ -64,6 +64,35 @@ class Rng {
     return u * m;
   }
 
+  // Poisson deviate with the given mean (>= 0). Below a mean of 10, Knuth's product of
+  // uniforms; from 10 on, Hoermann's transformed rejection (PTRS, 1993), exact and of
+  // bounded cost however large the mean (a camera pixel collects up to ~1e5 electrons).
+  std::uint64_t poisson(double mean) {
+    if (!(mean > 0)) return 0;
+    if (mean < 10) {
+      const double limit = std::exp(-mean);
+      std::uint64_t k = 0;
+      for (double prod = uniform(); prod > limit; prod *= uniform()) ++k;
+      return k;
+    }
+    const double slam = std::sqrt(mean), loglam = std::log(mean);
+    const double b = 0.931 + 2.53 * slam;
+    const double a = -0.059 + 0.02483 * b;
+    const double inv_alpha = 1.1239 + 1.1328 / (b - 3.4);
+    const double vr = 0.9277 - 3.6224 / (b - 2);
+    for (;;) {
+      const double u = uniform() - 0.5;
+      const double v = uniform();
+      const double us = 0.5 - std::fabs(u);
+      const double k = std::floor((2 * a / us + b) * u + mean + 0.43);
+      if (us >= 0.07 && v <= vr) return static_cast<std::uint64_t>(k);
+      if (k < 0 || (us < 0.013 && v > us)) continue;
+      if (std::log(v) + std::log(inv_alpha) - std::log(a / (us * us) + b) <=
+          -mean + k * loglam - log_factorial(k))
+        return static_cast<std::uint64_t>(k);
+    }
+  }
+
   // Fisher-Yates shuffle.
   template <class T>
   void shuffle(std::vector<T>& v) {
@@ -71,6 +100,19 @@ class Rng {
   }
 
  private:
+  // ln(k!) for whole k >= 0: exact sums below 10, Stirling's series from there (error
+  // below 1e-15 relative), written out so that it does not depend on libm's lgamma.
+  static double log_factorial(double k) {
+    if (k < 10) {
+      double s = 0;
+      for (double i = 2; i <= k; ++i) s += std::log(i);
+      return s;
+    }
+    const double x = k + 1, r = 1 / (x * x);
+    const double series =
+        (1.0 / 12 - r * (1.0 / 360 - r * (1.0 / 1260 - r * (1.0 / 1680 - r / 1188)))) / x;
+    return (x - 0.5) * std::log(x) - x + 0.91893853320467274178 + series;
+  }
   static std::uint64_t rotl(std::uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
   static std::uint64_t splitmix64(std::uint64_t& x) {
     std::uint64_t z = (x += 0x9E3779B97F4A7C15ull);

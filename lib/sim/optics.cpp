@@ -1,0 +1,357 @@
+#include "sim/optics.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "util/error.h"
+
+namespace tl::sim {
+namespace {
+
+// A convex polygon of at most 4 + 4 vertices (a quadrilateral clipped by four half-planes).
+struct Polygon {
+  int n = 0;
+  double x[12], y[12];
+};
+
+// Sutherland-Hodgman against one axis-aligned half-plane: keeps coord(axis) <= bound when
+// `below`, >= bound otherwise.
+Polygon clip(const Polygon& in, int axis, double bound, bool below) {
+  Polygon out;
+  if (in.n == 0) return out;
+  auto coord = [axis](const Polygon& p, int i) { return axis == 0 ? p.x[i] : p.y[i]; };
+  auto inside = [&](double c) { return below ? c <= bound : c >= bound; };
+  for (int i = 0; i < in.n; ++i) {
+    const int j = (i + 1) % in.n;
+    const double ci = coord(in, i), cj = coord(in, j);
+    const bool ii = inside(ci), ij = inside(cj);
+    if (ii) {
+      out.x[out.n] = in.x[i];
+      out.y[out.n] = in.y[i];
+      ++out.n;
+    }
+    if (ii != ij) {
+      const double t = (bound - ci) / (cj - ci);
+      out.x[out.n] = in.x[i] + t * (in.x[j] - in.x[i]);
+      out.y[out.n] = in.y[i] + t * (in.y[j] - in.y[i]);
+      ++out.n;
+    }
+  }
+  return out;
+}
+
+double area(const Polygon& p) {
+  double a = 0;
+  for (int i = 0; i < p.n; ++i) {
+    const int j = (i + 1) % p.n;
+    a += p.x[i] * p.y[j] - p.x[j] * p.y[i];
+  }
+  return std::fabs(a) / 2;
+}
+
+Polygon strip(const Polygon& p, int axis, double lo, double hi) {
+  return clip(clip(p, axis, lo, false), axis, hi, true);
+}
+
+void bounds(const Polygon& p, int axis, double* lo, double* hi) {
+  *lo = HUGE_VAL;
+  *hi = -HUGE_VAL;
+  for (int i = 0; i < p.n; ++i) {
+    const double c = axis == 0 ? p.x[i] : p.y[i];
+    *lo = std::min(*lo, c);
+    *hi = std::max(*hi, c);
+  }
+}
+
+// The first and last pixel (of `n`) whose square [i - 0.5, i + 0.5] meets [lo, hi], clamped
+// in floating point first: a footprint near the horizon can reach far outside int's range.
+int first_pixel(double lo) {
+  return static_cast<int>(std::max(0.0, std::floor(lo + 0.5)));
+}
+int last_pixel(double hi, int n) {
+  return static_cast<int>(std::min(n - 1.0, std::floor(hi + 0.5)));
+}
+
+// Cell shares of the cell rows [v0, v1) of `grid`: cell (u, v) owns entries
+// [start[(v - v0) * w + u], start[... + 1]) of xy (projector x | y << 16) and weight.
+struct CellRows {
+  int v0 = 0;
+  std::vector<std::uint32_t> start, xy;
+  std::vector<float> weight;
+  std::vector<cv::Point2d> corner;  // scratch: cell corners in projector space
+};
+
+void cell_rows(const cv::Matx33d& inv, Size projector, const CellGrid& grid, int v0, int v1,
+               CellRows* out) {
+  const int cw = grid.size.w;
+  out->v0 = v0;
+  out->start.assign(1, 0);
+  out->xy.clear();
+  out->weight.clear();
+  // Corners are shared by neighbouring cells; NaN where a corner maps behind the projector
+  // (beyond the camera's horizon).
+  auto& corner = out->corner;
+  corner.resize(std::size_t(cw + 1) * (v1 - v0 + 1));
+  for (int v = v0; v <= v1; ++v)
+    for (int u = 0; u <= cw; ++u) {
+      const cv::Vec3d m = inv * cv::Vec3d(grid.x0 + u * grid.step, grid.y0 + v * grid.step, 1);
+      corner[std::size_t(v - v0) * (cw + 1) + u] =
+          m[2] > 0 ? cv::Point2d(m[0] / m[2], m[1] / m[2]) : cv::Point2d(NAN, NAN);
+    }
+  auto add = [out](int x, int y, double w) {
+    out->xy.push_back(static_cast<std::uint32_t>(x) | static_cast<std::uint32_t>(y) << 16);
+    out->weight.push_back(static_cast<float>(w));
+  };
+  for (int v = v0; v < v1; ++v)
+    for (int u = 0; u < cw; ++u) {
+      Polygon q;
+      const std::size_t c0 = std::size_t(v - v0) * (cw + 1) + u, c1 = c0 + cw + 1;
+      for (std::size_t c : {c0, c0 + 1, c1 + 1, c1}) {
+        q.x[q.n] = corner[c].x;
+        q.y[q.n] = corner[c].y;
+        ++q.n;
+      }
+      const double total = area(q);
+      if (total > 0 && std::isfinite(total)) {  // else a NaN corner: beyond the horizon
+        double lo_x, hi_x, lo_y, hi_y;
+        bounds(q, 0, &lo_x, &hi_x);
+        bounds(q, 1, &lo_y, &hi_y);
+        const int i0 = first_pixel(lo_x), i1 = last_pixel(hi_x, projector.w);
+        const int j0 = first_pixel(lo_y), j1 = last_pixel(hi_y, projector.h);
+        if (i0 == i1 && j0 == j1 && lo_x >= i0 - 0.5 && hi_x <= i0 + 0.5 && lo_y >= j0 - 0.5 &&
+            hi_y <= j0 + 0.5) {
+          add(i0, j0, 1.0);  // most cells lie inside one projector pixel: no clipping
+        } else {
+          for (int i = i0; i <= i1; ++i) {
+            const Polygon column = strip(q, 0, i - 0.5, i + 0.5);
+            if (column.n < 3) continue;
+            bounds(column, 1, &lo_y, &hi_y);
+            for (int j = first_pixel(lo_y); j <= last_pixel(hi_y, projector.h); ++j) {
+              const double a = area(strip(column, 1, j - 0.5, j + 0.5));
+              if (a > 1e-9 * total) add(i, j, a / total);
+            }
+          }
+        }
+      }
+      out->start.push_back(static_cast<std::uint32_t>(out->xy.size()));
+    }
+}
+
+}  // namespace
+
+double overlap_area(const std::array<cv::Point2d, 4>& quad, double x0, double y0, double x1,
+                    double y1) {
+  Polygon p;
+  for (const auto& q : quad) {
+    p.x[p.n] = q.x;
+    p.y[p.n] = q.y;
+    ++p.n;
+  }
+  return area(strip(strip(p, 0, x0, x1), 1, y0, y1));
+}
+
+Footprints compute_footprints(const cv::Matx33d& projector_to_camera, Size projector,
+                              const CellGrid& grid) {
+  CellRows rows;
+  cell_rows(projector_to_camera.inv(), projector, grid, 0, grid.size.h, &rows);
+  Footprints f;
+  f.grid = grid;
+  f.projector = projector;
+  f.start = std::move(rows.start);
+  f.xy = std::move(rows.xy);
+  f.weight = std::move(rows.weight);
+  return f;
+}
+
+double pixel_response_integral(double a, double b, double sigma) {
+  if (sigma <= 0) return std::max(0.0, std::min(b, 0.5) - std::max(a, -0.5));
+  // The PSF is a Gaussian cut at +-T sigma (renormalised), so the response has compact
+  // support and the responses of all pixels still sum to 1 everywhere (energy is conserved
+  // exactly). With F the truncated normal's CDF, p(t) = F((t + 1/2) / sigma) -
+  // F((t - 1/2) / sigma), and an antiderivative of F(z) is Psi below.
+  constexpr double T = kPsfCutSigmas;
+  const auto phi = [](double z) {
+    return std::exp(-z * z / 2) / std::sqrt(2 * 3.14159265358979323846);
+  };
+  const auto cdf = [](double z) { return 0.5 * std::erfc(-z / std::sqrt(2.0)); };
+  const double z_norm = cdf(T) - cdf(-T);
+  // Integral of (Phi(z) - Phi(-T)) / z_norm from -T to z, for z in [-T, T].
+  const auto inner = [&](double z) {
+    return ((z * cdf(z) + phi(z)) - (-T * cdf(-T) + phi(T)) - cdf(-T) * (z + T)) / z_norm;
+  };
+  const auto psi = [&](double z) {
+    if (z <= -T) return 0.0;
+    if (z >= T) return inner(T) + (z - T);
+    return inner(z);
+  };
+  auto anti = [&](double t) { return psi((t + 0.5) / sigma) - psi((t - 0.5) / sigma); };
+  return sigma * (anti(b) - anti(a));
+}
+
+namespace {
+
+// One band of camera rows' weights, before concatenation.
+struct Band {
+  std::vector<std::uint32_t> count, index;
+  std::vector<float> weight;
+};
+
+}  // namespace
+
+CameraOptics::CameraOptics(const cv::Matx33d& projector_to_camera, Size projector, Size camera,
+                           double psf_sigma_px)
+    : camera_(camera), projector_(projector) {
+  if (projector.w > 65536 || projector.h > 65536)
+    throw Error(
+        "the virtual projector is limited to 65536 pixels a side, got " + to_string(projector),
+        "lower projector.resolution");
+  // Three cells per pixel keep the aliasing bias of a one-pixel spot's centroid near 0.02 px
+  // (two: 0.035, one: 0.08); without blur one cell is already exact box integration.
+  const int m = psf_sigma_px > 0 ? 3 : 1;
+  // The blur reaches kPsfCutSigmas * sigma beyond the pixel's edge.
+  const int margin = static_cast<int>(std::ceil(kPsfCutSigmas * psf_sigma_px - 1e-9));
+  cells_per_pixel_ = m;
+  // taps[k]: the pixel response integrated over the k-th cell of a pixel's window along one
+  // axis; the window starts `margin` pixels before the pixel and spans n cells.
+  const int n = (2 * margin + 1) * m;
+  std::vector<double> t(n);
+  double sum = 0;
+  for (int k = 0; k < n; ++k) {
+    const double a = -0.5 - margin + double(k) / m;
+    sum += t[k] = pixel_response_integral(a, a + 1.0 / m, psf_sigma_px);
+  }
+  // sum is 1 up to rounding; dividing makes a flat field exactly flat.
+  std::vector<float> taps(n);
+  for (int k = 0; k < n; ++k) taps[k] = static_cast<float>(t[k] / sum);
+
+  CellGrid grid;
+  grid.size = {(camera.w + 2 * margin) * m, (camera.h + 2 * margin) * m};
+  grid.x0 = grid.y0 = -0.5 - margin;
+  grid.step = 1.0 / m;
+  const cv::Matx33d inv = projector_to_camera.inv();
+  const std::size_t gw = grid.size.w;
+
+  // Bands of camera rows, each with the cell rows its windows need (recomputing the few
+  // rows bands share costs less than keeping every cell of the camera). Each camera pixel
+  // sums its window's cell shares, weighted by taps[kx] * taps[ky], into a dense scratch over
+  // the bounding box of the projector pixels they reach (a few pixels across) and keeps the
+  // non-zero sums in row-major order. Bands are concatenated in order: the result does not
+  // depend on the thread count.
+  constexpr int kBandRows = 16;
+  const int bands = (camera.h + kBandRows - 1) / kBandRows;
+  std::vector<Band> band(bands);
+#pragma omp parallel
+  {
+    CellRows cells;
+    std::vector<float> scratch;
+#pragma omp for schedule(dynamic)
+    for (int b = 0; b < bands; ++b) {
+      const int y0 = b * kBandRows, y1 = std::min(camera.h, y0 + kBandRows);
+      cell_rows(inv, projector, grid, y0 * m, (y1 - 1) * m + n, &cells);
+      Band& out = band[b];
+      out.count.assign(std::size_t(y1 - y0) * camera.w, 0);
+      // About (window in projector pixels + 1)^2 weights per pixel; growing costs copies.
+      const double reach =
+          (2 * margin + 1) / std::sqrt(std::fabs(cv::determinant(projector_to_camera)));
+      out.index.reserve(
+          std::size_t(out.count.size() * std::min(64.0, (reach + 1.5) * (reach + 1.5))));
+      out.weight.reserve(out.index.capacity());
+      for (int y = y0; y < y1; ++y)
+        for (int x = 0; x < camera.w; ++x) {
+          const std::size_t n0 = out.index.size();
+          // Cell c of the window row ky, column kx: (y * m + ky - v0) * gw + x * m + kx.
+          auto first_cell = [&](int ky) {
+            return std::size_t(y * m + ky - cells.v0) * gw + std::size_t(x) * m;
+          };
+          int bx0 = INT32_MAX, by0 = INT32_MAX, bx1 = -1, by1 = -1;
+          for (int ky = 0; ky < n; ++ky) {
+            const std::size_t c = first_cell(ky);
+            for (std::uint32_t e = cells.start[c]; e < cells.start[c + n]; ++e) {
+              const int px = static_cast<int>(cells.xy[e] & 0xffff);
+              const int py = static_cast<int>(cells.xy[e] >> 16);
+              bx0 = std::min(bx0, px);
+              bx1 = std::max(bx1, px);
+              by0 = std::min(by0, py);
+              by1 = std::max(by1, py);
+            }
+          }
+          if (bx1 < 0) continue;  // sees no projector pixel
+          const int bw = bx1 - bx0 + 1;
+          scratch.assign(std::size_t(bw) * (by1 - by0 + 1), 0.0f);
+          for (int ky = 0; ky < n; ++ky) {
+            const std::size_t c0 = first_cell(ky);
+            for (int kx = 0; kx < n; ++kx) {
+              const float w = taps[kx] * taps[ky];
+              for (std::uint32_t e = cells.start[c0 + kx]; e < cells.start[c0 + kx + 1]; ++e) {
+                const int px = static_cast<int>(cells.xy[e] & 0xffff) - bx0;
+                const int py = static_cast<int>(cells.xy[e] >> 16) - by0;
+                scratch[std::size_t(py) * bw + px] += w * cells.weight[e];
+              }
+            }
+          }
+          for (std::size_t i = 0; i < scratch.size(); ++i)
+            if (scratch[i] > 1e-7f) {
+              out.index.push_back(
+                  static_cast<std::uint32_t>((by0 + i / bw) * projector.w + bx0 + i % bw));
+              out.weight.push_back(scratch[i]);
+            }
+          out.count[std::size_t(y - y0) * camera.w + x] =
+              static_cast<std::uint32_t>(out.index.size() - n0);
+        }
+    }
+  }
+  std::size_t total = 0;
+  for (const Band& b : band) total += b.index.size();
+  if (total >= UINT32_MAX)
+    throw Error(
+        "the virtual camera would need " + std::to_string(total) + " weights (more than 2^32)",
+        "lower the camera resolution or camera.psf_sigma_px");
+  start_.reserve(std::size_t(camera.w) * camera.h + 1);
+  index_.reserve(total);
+  weight_.reserve(total);
+  start_.push_back(0);
+  for (Band& b : band) {
+    std::uint32_t s = start_.back();
+    for (std::uint32_t c : b.count) start_.push_back(s += c);
+    index_.insert(index_.end(), b.index.begin(), b.index.end());
+    weight_.insert(weight_.end(), b.weight.begin(), b.weight.end());
+    b = Band();
+  }
+}
+
+double CameraOptics::weight_sum(int x, int y) const {
+  const std::size_t p = std::size_t(y) * camera_.w + x;
+  double s = 0;
+  for (std::uint32_t e = start_[p]; e < start_[p + 1]; ++e) s += weight_[e];
+  return s;
+}
+
+cv::Mat CameraOptics::image(const cv::Mat& projector_radiance) const {
+  if (projector_radiance.type() != CV_32FC3 || projector_radiance.cols != projector_.w ||
+      projector_radiance.rows != projector_.h || !projector_radiance.isContinuous())
+    throw Error("internal: CameraOptics::image needs a continuous CV_32FC3 image at " +
+                to_string(projector_));
+  cv::Mat out(camera_.h, camera_.w, CV_32FC3);
+  const float* src = projector_radiance.ptr<float>();
+#pragma omp parallel for schedule(static)
+  for (int y = 0; y < camera_.h; ++y) {
+    float* row = out.ptr<float>(y);
+    for (int x = 0; x < camera_.w; ++x) {
+      const std::size_t p = std::size_t(y) * camera_.w + x;
+      float r = 0, g = 0, b = 0;
+      for (std::uint32_t e = start_[p]; e < start_[p + 1]; ++e) {
+        const float* s = src + std::size_t(index_[e]) * 3;
+        const float w = weight_[e];
+        r += w * s[0];
+        g += w * s[1];
+        b += w * s[2];
+      }
+      row[3 * x] = r;
+      row[3 * x + 1] = g;
+      row[3 * x + 2] = b;
+    }
+  }
+  return out;
+}
+
+}  // namespace tl::sim

@@ -1,0 +1,352 @@
+#include "sim/virtual_rig.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "responses/responses.h"
+#include "responses/transport.h"
+#include "util/error.h"
+#include "util/rng.h"
+
+namespace tl::sim {
+namespace {
+
+constexpr const char* kRigHint = "fix the rig description (docs/rig.md describes every field)";
+
+const RigOptions& checked(const RigOptions& rig) {
+  if (std::string why; !rig.IsValid(&why)) throw Error("invalid rig: " + why, kRigHint);
+  if (rig.camera.kind != CameraKind::kVirtual)
+    throw Error(std::string("the rig's camera is of kind '") + kind_name(rig.camera.kind) +
+                    "', which the virtual rig cannot simulate",
+                "give camera \"kind\": \"virtual\" to simulate the camera");
+  if (rig.projector.kind != ProjectorKind::kVirtual)
+    throw Error(std::string("the rig's projector is of kind '") + kind_name(rig.projector.kind) +
+                    "', which the virtual rig cannot simulate",
+                "give projector \"kind\": \"virtual\" to simulate the projector");
+  return rig;
+}
+
+// The fixed per-pixel gain pattern belongs to the sensor, so it is seeded from the serial
+// number (FNV-1a), not from the run's seed: every run with this camera sees the same pattern.
+std::uint64_t serial_seed(const std::string& serial) {
+  std::uint64_t h = 0xcbf29ce484222325ull;
+  for (unsigned char c : serial) {
+    h ^= c;
+    h *= 0x100000001b3ull;
+  }
+  return h;
+}
+
+cv::Matx33d normalised(cv::Matx33d m) {
+  if (m(2, 2) != 0) m *= 1 / m(2, 2);
+  return m;
+}
+
+class VirtualCamera final : public acquire::Camera {
+ public:
+  explicit VirtualCamera(std::shared_ptr<VirtualRig> rig) : rig_(std::move(rig)) {}
+  std::string model() const override { return rig_->options().camera.model; }
+  std::string serial() const override { return rig_->options().camera.serial; }
+  acquire::Cfa cfa() const override { return rig_->options().camera.cfa; }
+  int bit_depth() const override { return rig_->options().camera.bit_depth; }
+  Size resolution() const override { return rig_->options().camera.resolution; }
+  void set_exposure(double seconds) override { rig_->set_exposure(seconds); }
+  double exposure() const override { return rig_->exposure(); }
+  acquire::Frame grab() override { return rig_->grab(); }
+
+ private:
+  std::shared_ptr<VirtualRig> rig_;
+};
+
+class VirtualProjector final : public acquire::Projector {
+ public:
+  explicit VirtualProjector(std::shared_ptr<VirtualRig> rig) : rig_(std::move(rig)) {}
+  Size resolution() const override { return rig_->options().projector.resolution; }
+  double refresh_hz() const override { return rig_->options().projector.refresh_hz; }
+  void show(const cv::Mat& image) override { rig_->show(image); }
+
+ private:
+  std::shared_ptr<VirtualRig> rig_;
+};
+
+}  // namespace
+
+VirtualRig::VirtualRig(const RigOptions& rig, std::uint64_t seed)
+    : opt_(checked(rig)),
+      seed_(seed),
+      h_(opt_.homography()),
+      h_inv_(normalised(h_.inv())),
+      optics_(h_, opt_.projector.resolution, opt_.camera.resolution, opt_.camera.psf_sigma_px) {
+  const CameraOptions& cam = opt_.camera;
+  const ProjectorOptions& proj = opt_.projector;
+
+  const cv::Mat vp = proj.vignetting.image(proj.resolution);
+  base_light_.create(proj.resolution.h, proj.resolution.w, CV_32FC3);
+  for (int y = 0; y < vp.rows; ++y)
+    for (int x = 0; x < vp.cols; ++x) {
+      const float v = vp.at<float>(y, x);
+      base_light_.at<cv::Vec3f>(y, x) =
+          cv::Vec3f(static_cast<float>(proj.white[0] * v), static_cast<float>(proj.white[1] * v),
+                    static_cast<float>(proj.white[2] * v));
+    }
+
+  const cv::Mat vc = cam.vignetting.image(cam.resolution);
+  response_.create(cam.resolution.h, cam.resolution.w, CV_32FC1);
+  channel_.create(cam.resolution.h, cam.resolution.w, CV_8UC1);
+  const std::uint64_t gain_seed = serial_seed(cam.serial);
+  for (int y = 0; y < response_.rows; ++y) {
+    Rng rng(gain_seed, static_cast<std::uint64_t>(y));
+    for (int x = 0; x < response_.cols; ++x) {
+      const double gain = std::max(0.0, 1 + cam.gain_sigma * rng.normal());
+      response_.at<float>(y, x) = static_cast<float>(cam.sensitivity * gain * vc.at<float>(y, x));
+      channel_.at<std::uint8_t>(y, x) =
+          static_cast<std::uint8_t>(acquire::cfa_channel(cam.cfa, x, y));
+    }
+  }
+
+  pattern_ = cv::Mat::zeros(proj.resolution.h, proj.resolution.w, CV_32FC1);
+  // A first exposure of one projector frame, as a bracket would start.
+  const double step = cam.exposure_step_s;
+  exposure_ = 1 / proj.refresh_hz;
+  if (step > 0) exposure_ = std::round(exposure_ / step) * step;
+  exposure_ = std::clamp(exposure_, cam.exposure_min_s, cam.exposure_max_s);
+  if (opt_.scene.kind == SceneKind::kSample) open_responses();
+}
+
+VirtualRig::~VirtualRig() = default;
+
+void VirtualRig::open_responses() {
+  const fs::path& path = opt_.scene.responses;
+  if (path.empty())
+    throw Error("the rig has no sample to show (scene.responses is not set)",
+                "add \"responses\": \"<responses.h5>\" to the rig file's scene (rig-sim truth "
+                "writes one)");
+  auto reader = std::make_unique<responses::Reader>(path);
+  const Rect roi = reader->info().roi;
+  const Rect seen = opt_.geometry.effective_roi(opt_.projector.resolution);
+  if (!roi.inside(opt_.projector.resolution))
+    throw Error(quote(path.string()) + ": the sample's ROI " + to_string(roi) +
+                    " lies outside the " + to_string(opt_.projector.resolution) + " projector",
+                "write the ground truth for this rig's projector (rig-sim truth)");
+  if (roi.x < seen.x || roi.y < seen.y || roi.x + roi.w > seen.x + seen.w ||
+      roi.y + roi.h > seen.y + seen.h)
+    throw Error(quote(path.string()) + ": the sample's ROI " + to_string(roi) +
+                    " is not inside the rig's geometry.roi " + to_string(seen) +
+                    " (the part of the projector the camera sees whole)",
+                "place the sample inside geometry.roi, or widen geometry.roi");
+  sample_ = std::move(reader);
+  sample_background_.release();
+}
+
+void VirtualRig::set_scene(SceneKind kind) {
+  std::lock_guard lock(mutex_);
+  if (kind == SceneKind::kSample && !sample_) open_responses();
+  if (kind != opt_.scene.kind) scene_valid_ = camera_valid_ = false;
+  opt_.scene.kind = kind;
+}
+
+SceneKind VirtualRig::scene() const {
+  std::lock_guard lock(mutex_);
+  return opt_.scene.kind;
+}
+
+void VirtualRig::set_responses(const fs::path& path) {
+  std::lock_guard lock(mutex_);
+  const fs::path old = opt_.scene.responses;
+  opt_.scene.responses = path;
+  try {
+    open_responses();
+  } catch (...) {
+    opt_.scene.responses = old;
+    throw;
+  }
+  if (opt_.scene.kind == SceneKind::kSample) scene_valid_ = camera_valid_ = false;
+}
+
+void VirtualRig::show(const cv::Mat& image) {
+  const Size r = opt_.projector.resolution;
+  if (image.type() != CV_8UC1 && image.type() != CV_16UC1)
+    throw Error("the virtual projector shows 8- or 16-bit single-channel images, got OpenCV type " +
+                    std::to_string(image.type()),
+                "pass a CV_8UC1 or CV_16UC1 pattern (proj-pattern writes them)");
+  if (image.cols != r.w || image.rows != r.h)
+    throw Error("the pattern is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) +
+                    " but the projector is " + to_string(r),
+                "render the patterns at the projector's resolution (proj-pattern --projector " +
+                    to_string(r) + ")");
+  std::lock_guard lock(mutex_);
+  image.convertTo(pattern_, CV_32F, image.type() == CV_8UC1 ? 1.0 / 255 : 1.0 / 65535);
+  scene_valid_ = camera_valid_ = false;
+}
+
+void VirtualRig::set_exposure(double seconds) {
+  if (!(std::isfinite(seconds) && seconds > 0))
+    throw Error("exposure " + std::to_string(seconds) + " s is not a positive time",
+                "set an exposure > 0 seconds");
+  const CameraOptions& cam = opt_.camera;
+  double t = seconds;
+  if (cam.exposure_step_s > 0) t = std::round(t / cam.exposure_step_s) * cam.exposure_step_s;
+  t = std::clamp(t, cam.exposure_min_s, cam.exposure_max_s);
+  std::lock_guard lock(mutex_);
+  exposure_ = t;
+}
+
+double VirtualRig::exposure() const {
+  std::lock_guard lock(mutex_);
+  return exposure_;
+}
+
+double VirtualRig::clock() const {
+  std::lock_guard lock(mutex_);
+  return clock_;
+}
+
+std::uint64_t VirtualRig::frames_grabbed() const {
+  std::lock_guard lock(mutex_);
+  return frames_;
+}
+
+cv::Mat VirtualRig::light_locked() const {
+  const float b = static_cast<float>(1 / opt_.projector.contrast);
+  cv::Mat light(base_light_.size(), CV_32FC3);
+  for (int y = 0; y < light.rows; ++y) {
+    const cv::Vec3f* base = base_light_.ptr<cv::Vec3f>(y);
+    const float* f = pattern_.ptr<float>(y);
+    cv::Vec3f* out = light.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < light.cols; ++x) out[x] = base[x] * (b + (1 - b) * f[x]);
+  }
+  return light;
+}
+
+void VirtualRig::ensure_scene() const {
+  if (scene_valid_) return;
+  if (opt_.scene.kind == SceneKind::kCover) {
+    const auto& a = opt_.scene.cover_albedo;
+    cv::multiply(light_locked(), cv::Scalar(a[0], a[1], a[2]), scene_radiance_);
+  } else {
+    // Transport is linear in the light, so the background (every pixel at white / contrast,
+    // which would make every pattern dense) is transported once and added; the pattern's own
+    // light is zero outside its lit pixels, which exitance() skips.
+    const float b = static_cast<float>(1 / opt_.projector.contrast);
+    if (sample_background_.empty())
+      sample_background_ = responses::exitance(*sample_, base_light_ * b);
+    if (cv::countNonZero(pattern_) == 0) {
+      scene_radiance_ = sample_background_.clone();
+    } else {
+      cv::Mat lit(base_light_.size(), CV_32FC3);
+      for (int y = 0; y < lit.rows; ++y) {
+        const cv::Vec3f* base = base_light_.ptr<cv::Vec3f>(y);
+        const float* f = pattern_.ptr<float>(y);
+        cv::Vec3f* out = lit.ptr<cv::Vec3f>(y);
+        for (int x = 0; x < lit.cols; ++x) out[x] = base[x] * ((1 - b) * f[x]);
+      }
+      scene_radiance_ = responses::exitance(*sample_, lit) + sample_background_;
+    }
+  }
+  scene_valid_ = true;
+}
+
+void VirtualRig::ensure_camera() const {
+  if (camera_valid_) return;
+  ensure_scene();
+  camera_radiance_ = optics_.image(scene_radiance_);
+  rate_.create(camera_radiance_.size(), CV_32FC1);
+  for (int y = 0; y < rate_.rows; ++y) {
+    const cv::Vec3f* e = camera_radiance_.ptr<cv::Vec3f>(y);
+    const float* s = response_.ptr<float>(y);
+    const std::uint8_t* c = channel_.ptr<std::uint8_t>(y);
+    float* out = rate_.ptr<float>(y);
+    for (int x = 0; x < rate_.cols; ++x) out[x] = s[x] * e[x][c[x]];
+  }
+  camera_valid_ = true;
+}
+
+acquire::Frame VirtualRig::grab() {
+  std::lock_guard lock(mutex_);
+  ensure_camera();
+  const CameraOptions& cam = opt_.camera;
+  acquire::Frame frame;
+  frame.width = cam.resolution.w;
+  frame.height = cam.resolution.h;
+  frame.pixels.resize(std::size_t(frame.width) * frame.height);
+  frame.exposure_s = exposure_;
+  frame.timestamp_s = clock_;
+  frame.frame_id = frames_++;
+  clock_ += exposure_ + cam.readout_s;
+
+  const double t = exposure_, e = cam.electrons_per_dn, read = cam.read_noise_dn;
+  const double offset = cam.black_offset_dn, sat = cam.saturation();
+  const bool shot = cam.shot_noise;
+  const std::uint64_t id = frame.frame_id;
+#pragma omp parallel for schedule(static)
+  for (int y = 0; y < frame.height; ++y) {
+    // Rows < 65536 (the rig's limit), so streams of different frames never meet.
+    Rng rng(seed_, id * 65536 + static_cast<std::uint64_t>(y));
+    const float* rate = rate_.ptr<float>(y);
+    std::uint16_t* out = frame.pixels.data() + std::size_t(y) * frame.width;
+    for (int x = 0; x < frame.width; ++x) {
+      const double s = rate[x] * t;
+      double v;
+      if (offset + s - 8 * std::sqrt(read * read + (shot ? s / e : 0)) > sat + 1) {
+        v = sat;  // saturated beyond any noise: skip the draws
+      } else {
+        v = offset + (shot ? static_cast<double>(rng.poisson(s * e)) / e : s);
+        if (read > 0) v += read * rng.normal();
+      }
+      out[x] = static_cast<std::uint16_t>(std::clamp(std::floor(v + 0.5), 0.0, sat));
+    }
+  }
+  return frame;
+}
+
+cv::Mat VirtualRig::light() const {
+  std::lock_guard lock(mutex_);
+  return light_locked();
+}
+
+cv::Mat VirtualRig::scene_radiance() const {
+  std::lock_guard lock(mutex_);
+  ensure_scene();
+  return scene_radiance_.clone();
+}
+
+cv::Mat VirtualRig::camera_radiance() const {
+  std::lock_guard lock(mutex_);
+  ensure_camera();
+  return camera_radiance_.clone();
+}
+
+cv::Mat VirtualRig::expected_rate() const {
+  std::lock_guard lock(mutex_);
+  ensure_camera();
+  return rate_.clone();
+}
+
+cv::Mat VirtualRig::expected_dn(double exposure_s) const {
+  std::lock_guard lock(mutex_);
+  ensure_camera();
+  const CameraOptions& cam = opt_.camera;
+  cv::Mat out(rate_.size(), CV_32FC1);
+  for (int y = 0; y < out.rows; ++y) {
+    const float* r = rate_.ptr<float>(y);
+    float* o = out.ptr<float>(y);
+    for (int x = 0; x < out.cols; ++x)
+      o[x] = static_cast<float>(
+          std::clamp(cam.black_offset_dn + r[x] * exposure_s, 0.0, double(cam.saturation())));
+  }
+  return out;
+}
+
+cv::Mat VirtualRig::sensor_response() const {
+  return response_.clone();
+}
+
+VirtualDevices make_virtual_devices(const RigOptions& rig, std::uint64_t seed) {
+  VirtualDevices d;
+  d.rig = std::make_shared<VirtualRig>(rig, seed);
+  d.camera = std::make_shared<VirtualCamera>(d.rig);
+  d.projector = std::make_shared<VirtualProjector>(d.rig);
+  return d;
+}
+
+}  // namespace tl::sim
