@@ -67,6 +67,16 @@ include(GoogleTest)
 gtest_discover_tests(unit_tests WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES ENVIRONMENT "TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
 
+# Test-support programs (tests/support/<name>.cpp): fixture writers the CLI suites call, built
+# with the tests into build/test-bin, kept off the tools' PATH entry and never installed.
+file(GLOB TL_SUPPORT_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/support/*.cpp)
+foreach(src ${TL_SUPPORT_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(${name} ${src})
+  target_link_libraries(${name} PRIVATE translucent)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/test-bin)
+endforeach()
+
 # CLI tests: one CTest entry per tests/cli/*.bats suite.
 find_program(BATS bats REQUIRED)
 file(GLOB TL_BATS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/cli/*.bats)
@@ -74,20 +84,21 @@ foreach(suite ${TL_BATS})
   get_filename_component(name ${suite} NAME_WE)
   add_test(NAME cli.${name} COMMAND ${BATS} ${suite})
   set_tests_properties(cli.${name} PROPERTIES
-    ENVIRONMENT "TL_BIN=${CMAKE_BINARY_DIR}/bin;TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+    ENVIRONMENT "TL_BIN=${CMAKE_BINARY_DIR}/bin;TL_TEST_BIN=${CMAKE_BINARY_DIR}/test-bin;TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
 endforeach()
 
-# Benchmarks: built on demand (make bench), never run by CTest.
+# Benchmarks: built on demand (make bench), never run by CTest. bench/<name>.cpp becomes
+# build/bin/bench_<name>: the prefix keeps a tool's benchmark from clashing with the tool.
 file(GLOB TL_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/bench/*.cpp)
 find_package(benchmark QUIET)
 foreach(src ${TL_BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
-  add_executable(${name} EXCLUDE_FROM_ALL ${src})
-  target_link_libraries(${name} PRIVATE translucent)
+  add_executable(bench_${name} EXCLUDE_FROM_ALL ${src})
+  target_link_libraries(bench_${name} PRIVATE translucent)
   if(benchmark_FOUND)
-    target_link_libraries(${name} PRIVATE benchmark::benchmark)
+    target_link_libraries(bench_${name} PRIVATE benchmark::benchmark)
   endif()
-  list(APPEND TL_BENCHES ${name})
+  list(APPEND TL_BENCHES bench_${name})
 endforeach()
 if(TL_BENCHES)
   add_custom_target(benchmarks DEPENDS ${TL_BENCHES})

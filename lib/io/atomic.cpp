@@ -152,7 +152,10 @@ std::string read_file(const fs::path& path) {
 void check_not_input(const fs::path& output, const std::initializer_list<fs::path>& inputs) {
   for (const fs::path& in : inputs) {
     std::error_code e0, e1, e2;
-    const fs::path a = fs::weakly_canonical(in, e1), b = fs::weakly_canonical(output, e2);
+    // Absolute first: for a relative path none of whose parts exist, weakly_canonical returns
+    // it as it is, so "m.json" and "./m.json" (not yet written) would compare unequal.
+    const fs::path a = fs::weakly_canonical(fs::absolute(in, e1), e1);
+    const fs::path b = fs::weakly_canonical(fs::absolute(output, e2), e2);
     if (fs::equivalent(in, output, e0) || (!e1 && !e2 && a == b))
       throw UsageError("output " + quote(output.string()) + " is also an input",
                        "write the output somewhere else");

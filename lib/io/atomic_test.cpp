@@ -115,6 +115,9 @@ TEST_F(AtomicTest, CheckOutput) {
   EXPECT_THROW(check_output(out, false, {in}), UsageError);
   EXPECT_NO_THROW(check_output(out, true, {in}));
   EXPECT_THROW(check_output(dir_ / "missing" / "o.h5", true), Error);
+  // Files that do not exist yet, named relatively in two ways, are still the same file.
+  EXPECT_THROW(check_not_input("tl-not-there.json", {"./tl-not-there.json"}), UsageError);
+  EXPECT_NO_THROW(check_not_input("tl-not-there.json", {"tl-other.json", {}}));
 }
 
 }  // namespace

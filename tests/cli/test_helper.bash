@@ -6,7 +6,9 @@ bats_load_library bats-file
 
 : "${TL_SOURCE_DIR:=$(cd "$BATS_TEST_DIRNAME/../.." && pwd)}"
 : "${TL_BIN:=$TL_SOURCE_DIR/build/bin}"
-export PATH="$TL_BIN:$PATH"
+# Test-support programs (tests/support/, e.g. tl-test-fixture), built with the tests only.
+: "${TL_TEST_BIN:=$TL_SOURCE_DIR/build/test-bin}"
+export PATH="$TL_BIN:$TL_TEST_BIN:$PATH"
 
 setup() {
   cd "$BATS_TEST_TMPDIR" || return 1
