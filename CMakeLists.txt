@@ -27,7 +27,10 @@ find_package(OpenSSL REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenEXR 3 REQUIRED)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs highgui)
+pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
+# The projector window checks its X display with xcb before highgui (Qt) would abort on it.
+pkg_check_modules(XCB REQUIRED IMPORTED_TARGET xcb)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 set(HDF5_PREFER_PARALLEL OFF)
 find_package(HDF5 REQUIRED COMPONENTS C)
@@ -44,6 +47,8 @@ target_compile_definitions(translucent PUBLIC ${HDF5_DEFINITIONS})
 target_link_libraries(translucent PUBLIC
   ${HDF5_C_LIBRARIES} OpenEXR::OpenEXR ${OpenCV_LIBS} Eigen3::Eigen
   nlohmann_json::nlohmann_json CLI11::CLI11 OpenSSL::Crypto OpenMP::OpenMP_CXX)
+# Aravis and xcb headers stay inside lib/acquire's .cpp files.
+target_link_libraries(translucent PRIVATE PkgConfig::ARAVIS PkgConfig::XCB)
 
 # Tools: one binary per tools/<name>/main.cpp, all in build/bin.
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
@@ -60,7 +65,9 @@ endforeach()
 enable_testing()
 
 # Unit tests: every lib/**/*_test.cpp in one GoogleTest binary, each test its own CTest entry.
+# The Aravis tests (aravis_*_test.cpp) need a fake camera process and have binaries of their own.
 file(GLOB_RECURSE TL_TEST_SOURCES CONFIGURE_DEPENDS lib/*_test.cpp)
+list(FILTER TL_TEST_SOURCES EXCLUDE REGEX "/aravis_[a-z_]*_test\\.cpp$")
 add_executable(unit_tests ${TL_TEST_SOURCES})
 target_link_libraries(unit_tests PRIVATE translucent GTest::gtest GTest::gtest_main GTest::gmock)
 include(GoogleTest)
@@ -70,11 +77,58 @@ gtest_discover_tests(unit_tests WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_
 # Test-support programs (tests/support/<name>.cpp): fixture writers the CLI suites call, built
 # with the tests into build/test-bin, kept off the tools' PATH entry and never installed.
 file(GLOB TL_SUPPORT_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/support/*.cpp)
+# fake_gv_camera.cpp is the Aravis tests' fixture library, not a program.
+list(FILTER TL_SUPPORT_SOURCES EXCLUDE REGEX "fake_gv_camera\\.cpp$")
 foreach(src ${TL_SUPPORT_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
   target_link_libraries(${name} PRIVATE translucent)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/test-bin)
+endforeach()
+
+# Aravis camera tests, against arv-fake-gv-camera-0.8 on 127.0.0.1. Only one fake camera can
+# hold the GigE Vision control port 3956 at a time: the RESOURCE_LOCK serialises these tests
+# within one ctest run, the fixture's flock across checkouts and runs.
+find_program(ARV_FAKE_GV_CAMERA arv-fake-gv-camera-0.8 REQUIRED)
+add_library(tl_test_support STATIC tests/support/fake_gv_camera.cpp)
+target_compile_definitions(tl_test_support PRIVATE TL_ARV_FAKE_GV_CAMERA="${ARV_FAKE_GV_CAMERA}")
+target_include_directories(tl_test_support PUBLIC tests/support)
+target_link_libraries(tl_test_support PUBLIC translucent)
+add_executable(aravis_tests lib/acquire/aravis_camera_test.cpp)
+target_link_libraries(aravis_tests PRIVATE translucent tl_test_support GTest::gtest GTest::gtest_main)
+gtest_discover_tests(aravis_tests WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60
+  PROPERTIES RESOURCE_LOCK fake_gv_camera TIMEOUT 120 ENVIRONMENT "TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+
+# Packet loss for the loss tests: an LD_PRELOAD shim (test-only, never installed) dropping a
+# seeded fraction of GigE Vision stream datagrams. Built without sanitizers: it is preloaded
+# ahead of the sanitizer runtime, which therefore must not be its dependency.
+add_library(tl_udp_loss SHARED tests/support/udp_loss.c)
+set_target_properties(tl_udp_loss PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/test-lib)
+target_link_libraries(tl_udp_loss PRIVATE ${CMAKE_DL_LIBS})
+set(TL_LOSS_ENV "LD_PRELOAD=$<TARGET_FILE:tl_udp_loss>")
+if(TL_SANITIZE)
+  target_compile_options(tl_udp_loss PRIVATE -fno-sanitize=all)
+  target_link_options(tl_udp_loss PRIVATE -fno-sanitize=all)
+  list(APPEND TL_LOSS_ENV "ASAN_OPTIONS=verify_asan_link_order=0")
+endif()
+add_executable(aravis_loss_tests lib/acquire/aravis_loss_test.cpp)
+target_link_libraries(aravis_loss_tests PRIVATE translucent tl_test_support GTest::gtest GTest::gtest_main)
+add_dependencies(aravis_loss_tests tl_udp_loss)
+# name | loss ratio | datagrams dropped first | tests
+set(TL_LOSS_CASES
+  "2pct|0.02|0|UdpLoss.FramesWholeRate:UdpLoss.BracketCompletesThroughRetries"
+  "10pct|0.10|0|UdpLoss.FramesWholeRate:UdpLoss.BracketCompletesThroughRetries"
+  "60pct|0.60|0|UdpLoss.HopelessLossIsAClearError"
+  "blackout|0|36|UdpLoss.BlackoutTimesOutThenRecovers")
+foreach(case ${TL_LOSS_CASES})
+  string(REPLACE "|" ";" fields "${case}")
+  list(GET fields 0 name)
+  list(GET fields 1 ratio)
+  list(GET fields 2 first)
+  list(GET fields 3 filter)
+  add_test(NAME aravis_loss.${name} COMMAND aravis_loss_tests --gtest_filter=${filter})
+  set_tests_properties(aravis_loss.${name} PROPERTIES RESOURCE_LOCK fake_gv_camera TIMEOUT 120
+    ENVIRONMENT "${TL_LOSS_ENV};TL_UDP_LOSS=${ratio};TL_UDP_LOSS_FIRST=${first};TL_UDP_LOSS_SEED=7")
 endforeach()
 
 # CLI tests: one CTest entry per tests/cli/*.bats suite.

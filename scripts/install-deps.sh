@@ -8,7 +8,7 @@ set -euo pipefail
 packages=(
   build-essential cmake pkg-config
   libopenexr-dev
-  libopencv-dev
+  libopencv-dev libxcb1-dev
   libaravis-dev aravis-tools libusb-1.0-0-dev
   libhdf5-dev hdf5-tools
   nlohmann-json3-dev

@@ -1,0 +1,174 @@
+#include "acquire/bracket.h"
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <thread>
+
+namespace tl::acquire {
+namespace {
+
+// How far (in periods) an exposure may sit from a whole multiple: 33 us at 30 Hz, far below
+// what any camera resolves, while catching 0.05 s (1.5 periods) or a typo.
+constexpr double kPeriodTolerance = 1e-3;
+
+std::string num(double v) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.6g", v);
+  return buf;
+}
+
+// Periods (whole) of `seconds`, or -1 when it is not a whole multiple.
+long whole_periods(double seconds, double hz) {
+  const double p = seconds * hz;
+  const double r = std::round(p);
+  return r >= 1 && std::abs(p - r) <= kPeriodTolerance ? long(r) : -1;
+}
+
+std::vector<long> doubling(long shortest, long longest) {
+  std::vector<long> out;
+  for (long p = shortest; p < longest; p *= 2) out.push_back(p);
+  out.push_back(longest);
+  return out;
+}
+
+std::vector<long> log_spaced(long shortest, long longest, int count) {
+  std::vector<long> out;
+  for (int i = 0; i < count; ++i) {
+    const double t = count == 1 ? 0.0 : double(i) / (count - 1);
+    out.push_back(std::lround(shortest * std::pow(double(longest) / shortest, t)));
+  }
+  for (std::size_t i = 1; i < out.size(); ++i)
+    if (out[i] <= out[i - 1])
+      throw UsageError(std::to_string(count) + " exposures do not fit between " +
+                           std::to_string(shortest) + " and " + std::to_string(longest) +
+                           " projector periods as distinct whole periods",
+                       "ask for fewer exposures or widen the range");
+  return out;
+}
+
+double effective_hz(const BracketOptions& opt, double projector_hz) {
+  const double hz = opt.refresh_hz > 0 ? opt.refresh_hz : projector_hz;
+  if (!(hz > 0) || !std::isfinite(hz))
+    throw UsageError(
+        "no refresh rate to time exposures by (projector reports " + num(projector_hz) + " Hz)",
+        "give the projector's refresh rate");
+  return hz;
+}
+
+}  // namespace
+
+bool BracketOptions::IsValid(std::string* error) const {
+  auto fail = [error](std::string m) {
+    *error = std::move(m);
+    return false;
+  };
+  if (refresh_hz < 0 || !std::isfinite(refresh_hz))
+    return fail("the refresh rate must be positive (or 0 for the projector's), got " +
+                num(refresh_hz));
+  if (shortest_s < 0 || !std::isfinite(shortest_s))
+    return fail("the shortest exposure must not be negative, got " + num(shortest_s));
+  if (!(longest_s > 0) || !std::isfinite(longest_s))
+    return fail("the longest exposure must be positive, got " + num(longest_s));
+  if (shortest_s > longest_s)
+    return fail("the shortest exposure " + num(shortest_s) + " s is longer than the longest " +
+                num(longest_s) + " s");
+  if (count < 0 || count > 64)
+    return fail("the exposure count must be between 0 (doubling) and 64, got " +
+                std::to_string(count));
+  for (double e : exposures_s)
+    if (!(e > 0) || !std::isfinite(e)) return fail("exposures must be positive, got " + num(e));
+  if (!(settle_s >= 0) || !std::isfinite(settle_s))
+    return fail("the settle time must not be negative, got " + num(settle_s));
+  if (max_retries < 0 || max_retries > 1000)
+    return fail("retries must be between 0 and 1000, got " + std::to_string(max_retries));
+  if (!(exposure_tolerance >= 0) || !std::isfinite(exposure_tolerance))
+    return fail("the exposure tolerance must not be negative");
+  return true;
+}
+
+std::vector<double> plan_exposures(const BracketOptions& opt, double refresh_hz) {
+  if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
+  const double hz = effective_hz(opt, refresh_hz);
+  const std::string period = "the projector period 1/" + num(hz) + " s";
+  std::vector<double> out;
+  if (!opt.exposures_s.empty()) {
+    for (double e : opt.exposures_s) {
+      const long p = whole_periods(e, hz);
+      if (p < 0) {
+        const long lo = std::max(1L, long(std::floor(e * hz))), hi = lo + 1;
+        throw UsageError("exposure " + num(e) + " s is not a whole multiple of " + period + " (" +
+                             num(e * hz) + " periods)",
+                         "use " + num(lo / hz) + " s or " + num(hi / hz) + " s (" +
+                             std::to_string(lo) + " or " + std::to_string(hi) + " periods)");
+      }
+      out.push_back(p / hz);
+    }
+    return out;
+  }
+  const long shortest = std::max(1L, long(std::ceil(opt.shortest_s * hz - kPeriodTolerance)));
+  const long longest = long(std::floor(opt.longest_s * hz + kPeriodTolerance));
+  if (longest < shortest)
+    throw UsageError("no whole multiple of " + period + " lies between " + num(opt.shortest_s) +
+                         " s and " + num(opt.longest_s) + " s",
+                     "widen the exposure range to at least one period");
+  const std::vector<long> periods =
+      opt.count == 0 ? doubling(shortest, longest) : log_spaced(shortest, longest, opt.count);
+  for (long p : periods) out.push_back(p / hz);
+  return out;
+}
+
+RawBracket capture_bracket(Camera& camera, Projector& projector, const cv::Mat& pattern,
+                           const std::string& pattern_id, const BracketOptions& opt,
+                           const Progress& progress) {
+  const double projector_hz = projector.refresh_hz();
+  const std::vector<double> exposures = plan_exposures(opt, projector_hz);
+  if (opt.refresh_hz > 0 && projector_hz > 0) {
+    // Multiples of the bracket's period must also be multiples of the projector's.
+    const double ratio = projector_hz / opt.refresh_hz;
+    if (std::abs(ratio - std::round(ratio)) > kPeriodTolerance || std::round(ratio) < 1)
+      throw UsageError("exposures timed by " + num(opt.refresh_hz) +
+                           " Hz are not whole multiples of the projector's " + num(projector_hz) +
+                           " Hz period",
+                       "use the projector's refresh rate or an integer fraction of it");
+  }
+
+  RawBracket b;
+  b.cfa = camera.cfa();
+  b.bit_depth = camera.bit_depth();
+  b.camera_model = camera.model();
+  b.camera_serial = camera.serial();
+  b.pattern = pattern_id;
+
+  projector.show(pattern);
+  std::this_thread::sleep_for(std::chrono::duration<double>(opt.settle_s));
+
+  for (std::size_t i = 0; i < exposures.size(); ++i) {
+    const double want = exposures[i];
+    camera.set_exposure(want);
+    const double got = camera.exposure();
+    if (!(std::abs(got - want) <= opt.exposure_tolerance * want))
+      throw Error("camera " + b.camera_model + " uses exposure " + num(got) + " s when asked for " +
+                      num(want) + " s",
+                  "keep the bracket inside the camera's exposure range");
+    for (int incomplete = 0;;) {
+      try {
+        b.frames.push_back(camera.grab());
+        break;
+      } catch (const IncompleteFrame& e) {
+        if (++incomplete > opt.max_retries)
+          throw Error("frame at exposure " + num(want) + " s arrived incomplete " +
+                          std::to_string(incomplete) + " times (last: " + e.what() + ")",
+                      "check the network/cable or raise --retries");
+        ++b.retries;
+      }
+    }
+    report(progress, double(i + 1) / exposures.size(), "exposure " + num(want) + " s");
+  }
+  if (std::string why; !b.IsValid(&why))
+    throw Error("camera " + b.camera_model + " delivered an unusable bracket: " + why,
+                "check the camera's pixel format and ROI");
+  return b;
+}
+
+}  // namespace tl::acquire

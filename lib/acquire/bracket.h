@@ -1,0 +1,66 @@
+#pragma once
+// One exposure bracket of one projector pattern (Peers et al. 2006, section 4).
+//
+// Every exposure is a whole multiple of the projector's refresh period, so each frame
+// integrates whole projector frames and shows no flicker bands or frame-to-frame ripple. The
+// default bracket at 30 Hz is 1, 2, 4, 8, 16, 32 and 60 periods (1/30 s ... 2 s).
+//
+// capture_bracket() shows the pattern, waits for it to settle, then sets each exposure and
+// grabs one frame. A frame that arrives incomplete is captured again (never stored) up to
+// `max_retries` times; past that the whole bracket fails, so the caller writes nothing.
+
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "acquire/device.h"
+#include "acquire/raw.h"
+#include "util/progress.h"
+
+namespace tl::acquire {
+
+struct BracketOptions {
+  // Projector refresh rate (Hz) whose period the exposures are multiples of; 0: the
+  // projector's refresh_hz(). It must divide the projector's rate evenly (30 Hz multiples are
+  // fine on a 60 Hz projector).
+  double refresh_hz = 0;
+  // Range of a planned bracket, seconds. Rounded to whole periods: shortest up (0: one
+  // period), longest down.
+  double shortest_s = 0;
+  double longest_s = 2.0;
+  // 0: doubling from the shortest (1, 2, 4, ... periods), the last clamped to the longest.
+  // N > 0: N exposures spaced evenly in log between shortest and longest, rounded to periods.
+  int count = 0;
+  // An explicit list in capture order, overriding the plan; each must be a whole multiple of
+  // the period (within 1/1000 of a period), else an error.
+  std::vector<double> exposures_s;
+  // Wait between showing the pattern and the first exposure (projector and sample settle).
+  double settle_s = 0.1;
+  // Captures of one frame that may arrive incomplete before the bracket fails.
+  int max_retries = 5;
+  // Largest relative difference allowed between a requested exposure and the one the camera
+  // reports using (cameras round to their line time).
+  double exposure_tolerance = 0.01;
+
+  // False with a message saying what is wrong and what to do.
+  bool IsValid(std::string* error) const;
+};
+
+// The exposures of a bracket, seconds, in capture order, for a projector refreshing at
+// `refresh_hz` (used when opt.refresh_hz is 0). Throws tl::UsageError for invalid options,
+// an exposure that is not a whole multiple of the period, or an empty plan.
+std::vector<double> plan_exposures(const BracketOptions& opt, double refresh_hz);
+
+// Captures the bracket of `pattern` (shown on `projector` as is; `pattern_id` is recorded).
+// [in]  camera: configured (pixel format, ROI); its exposure is changed.
+// [out] RawBracket with one whole frame per planned exposure, in plan order; `retries` counts
+//       the frames captured again because they arrived incomplete.
+// Throws tl::UsageError for invalid options, tl::Error when a frame stays incomplete past
+// opt.max_retries, when the camera cannot be set to an exposure (or reports one too far from
+// it), or for any camera or projector fault that retrying will not mend; tl::Cancelled when
+// `progress` asks to stop. Progress is reported after every frame.
+RawBracket capture_bracket(Camera& camera, Projector& projector, const cv::Mat& pattern,
+                           const std::string& pattern_id, const BracketOptions& opt,
+                           const Progress& progress = {});
+
+}  // namespace tl::acquire

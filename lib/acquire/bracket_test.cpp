@@ -1,0 +1,233 @@
+#include "acquire/bracket.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <set>
+
+#include "util/error.h"
+
+namespace tl::acquire {
+namespace {
+
+// A camera whose grabs fail on cue: grab number k (0-based, counting every call) throws
+// IncompleteFrame when k is in `incomplete`. It rounds exposures to whole microseconds, as
+// the Aravis fake camera does.
+class ScriptedCamera : public Camera {
+ public:
+  std::set<int> incomplete;
+  std::vector<double> exposures_set;
+  int grabs = 0;
+  double rounding_error_s = 0;  // added to every exposure it reports
+
+  std::string model() const override { return "Scripted"; }
+  std::string serial() const override { return "S1"; }
+  Cfa cfa() const override { return Cfa::kGBRG; }
+  int bit_depth() const override { return 12; }
+  Size resolution() const override { return {6, 4}; }
+  void set_exposure(double s) override {
+    exposures_set.push_back(s);
+    exposure_ = std::round(s * 1e6) * 1e-6 + rounding_error_s;
+  }
+  double exposure() const override { return exposure_; }
+  Frame grab() override {
+    const int k = grabs++;
+    if (incomplete.count(k)) throw IncompleteFrame("MISSING_PACKETS in grab " + std::to_string(k));
+    Frame f;
+    f.width = 6;
+    f.height = 4;
+    f.pixels.assign(24, std::uint16_t(k));
+    f.exposure_s = exposure_;
+    f.timestamp_s = k;
+    f.frame_id = std::uint64_t(k);
+    return f;
+  }
+
+ private:
+  double exposure_ = 0.01;
+};
+
+class RecordingProjector : public Projector {
+ public:
+  explicit RecordingProjector(double hz) : hz_(hz) {}
+  Size resolution() const override { return {8, 8}; }
+  double refresh_hz() const override { return hz_; }
+  void show(const cv::Mat& image) override { shown.push_back(image.clone()); }
+  std::vector<cv::Mat> shown;
+
+ private:
+  double hz_;
+};
+
+BracketOptions fast() {
+  BracketOptions o;
+  o.settle_s = 0;
+  return o;
+}
+
+std::vector<long> periods(const std::vector<double>& exposures, double hz) {
+  std::vector<long> out;
+  for (double e : exposures) out.push_back(std::lround(e * hz));
+  return out;
+}
+
+TEST(PlanExposures, DefaultDoublesFromOnePeriodToTwoSeconds) {
+  const std::vector<double> e = plan_exposures(fast(), 30);
+  EXPECT_EQ(periods(e, 30), (std::vector<long>{1, 2, 4, 8, 16, 32, 60}));
+  EXPECT_DOUBLE_EQ(e.front(), 1.0 / 30);
+  EXPECT_DOUBLE_EQ(e.back(), 2.0);
+}
+
+TEST(PlanExposures, FollowsTheRefreshRate) {
+  EXPECT_EQ(periods(plan_exposures(fast(), 60), 60),
+            (std::vector<long>{1, 2, 4, 8, 16, 32, 64, 120}));
+  BracketOptions o = fast();
+  o.refresh_hz = 24;  // the option wins over the projector's rate
+  EXPECT_EQ(periods(plan_exposures(o, 60), 24), (std::vector<long>{1, 2, 4, 8, 16, 32, 48}));
+}
+
+TEST(PlanExposures, RoundsTheRangeToWholePeriods) {
+  BracketOptions o = fast();
+  o.shortest_s = 0.05;  // 1.5 periods: up to 2
+  o.longest_s = 0.5;    // 15 periods exactly
+  EXPECT_EQ(periods(plan_exposures(o, 30), 30), (std::vector<long>{2, 4, 8, 15}));
+  o.longest_s = 2.0;
+  EXPECT_EQ(periods(plan_exposures(o, 59.94), 59.94).back(), 119);  // 119.88 periods: down
+}
+
+TEST(PlanExposures, CountSpacesEvenlyInLog) {
+  BracketOptions o = fast();
+  o.count = 3;
+  o.longest_s = 64.0 / 30;
+  EXPECT_EQ(periods(plan_exposures(o, 30), 30), (std::vector<long>{1, 8, 64}));
+  o.count = 1;
+  EXPECT_EQ(periods(plan_exposures(o, 30), 30), (std::vector<long>{1}));
+  o.count = 10;
+  o.longest_s = 4.0 / 30;  // 10 distinct whole periods do not fit in 1..4
+  EXPECT_THROW(plan_exposures(o, 30), UsageError);
+}
+
+TEST(PlanExposures, ExplicitListMustBeWholeMultiples) {
+  BracketOptions o = fast();
+  o.exposures_s = {2.0, 1.0 / 30, 0.1};
+  EXPECT_EQ(periods(plan_exposures(o, 30), 30), (std::vector<long>{60, 1, 3}));
+  o.exposures_s = {0.05};
+  try {
+    plan_exposures(o, 30);
+    FAIL() << "0.05 s is 1.5 periods at 30 Hz";
+  } catch (const UsageError& e) {
+    EXPECT_NE(std::string(e.what()).find("0.05 s is not a whole multiple"), std::string::npos)
+        << e.what();
+    EXPECT_NE(e.hint().find("0.0333333 s or 0.0666667 s"), std::string::npos) << e.hint();
+  }
+}
+
+TEST(PlanExposures, RejectsBadOptions) {
+  BracketOptions o = fast();
+  o.longest_s = 0.01;  // shorter than one period
+  EXPECT_THROW(plan_exposures(o, 30), UsageError);
+  o = fast();
+  o.max_retries = -1;
+  EXPECT_THROW(plan_exposures(o, 30), UsageError);
+  o = fast();
+  EXPECT_THROW(plan_exposures(o, 0), UsageError);  // no rate from anywhere
+  o.shortest_s = 3;
+  std::string why;
+  EXPECT_FALSE(o.IsValid(&why));
+  EXPECT_NE(why.find("longer than the longest"), std::string::npos) << why;
+}
+
+TEST(CaptureBracket, ShowsThePatternThenGrabsOneFramePerExposure) {
+  ScriptedCamera cam;
+  RecordingProjector proj(30);
+  const cv::Mat pattern(8, 8, CV_8UC1, cv::Scalar(255));
+  std::vector<double> fractions;
+  const RawBracket b =
+      capture_bracket(cam, proj, pattern, "grid-01-02", fast(), [&](double f, std::string_view) {
+        fractions.push_back(f);
+        return true;
+      });
+  ASSERT_EQ(proj.shown.size(), 1u);
+  EXPECT_EQ(cv::countNonZero(proj.shown[0] != pattern), 0);
+  EXPECT_EQ(periods(cam.exposures_set, 30), (std::vector<long>{1, 2, 4, 8, 16, 32, 60}));
+  ASSERT_EQ(b.frames.size(), 7u);
+  for (std::size_t i = 0; i < b.frames.size(); ++i)
+    EXPECT_NEAR(b.frames[i].exposure_s, cam.exposures_set[i], 1e-6);
+  EXPECT_EQ(b.retries, 0);
+  EXPECT_EQ(b.cfa, Cfa::kGBRG);
+  EXPECT_EQ(b.bit_depth, 12);
+  EXPECT_EQ(b.camera_model, "Scripted");
+  EXPECT_EQ(b.camera_serial, "S1");
+  EXPECT_EQ(b.pattern, "grid-01-02");
+  ASSERT_EQ(fractions.size(), 7u);
+  EXPECT_DOUBLE_EQ(fractions.back(), 1.0);
+  std::string why;
+  EXPECT_TRUE(b.IsValid(&why)) << why;
+}
+
+TEST(CaptureBracket, RetriesIncompleteFramesAndNeverStoresThem) {
+  ScriptedCamera cam;
+  cam.incomplete = {0, 3, 4, 5, 9};  // frame 0 once, frame 2 three times, frame 5 once
+  RecordingProjector proj(30);
+  const RawBracket b = capture_bracket(cam, proj, cv::Mat(8, 8, CV_8UC1), "white", fast());
+  EXPECT_EQ(b.retries, 5);
+  EXPECT_EQ(cam.grabs, 12);
+  ASSERT_EQ(b.frames.size(), 7u);
+  for (const Frame& f : b.frames) EXPECT_EQ(cam.incomplete.count(int(f.frame_id)), 0u);
+  // Retries repeat the same exposure: one set_exposure per planned frame.
+  EXPECT_EQ(cam.exposures_set.size(), 7u);
+}
+
+TEST(CaptureBracket, GivesUpPastTheRetryLimit) {
+  ScriptedCamera cam;
+  cam.incomplete = {0, 1, 2, 3};  // frame 0 fails four times: beyond 3 retries
+  RecordingProjector proj(30);
+  BracketOptions o = fast();
+  o.max_retries = 3;
+  try {
+    capture_bracket(cam, proj, cv::Mat(8, 8, CV_8UC1), "black", o);
+    FAIL() << "expected the bracket to fail";
+  } catch (const IncompleteFrame& e) {
+    FAIL() << "the limit must end in a plain tl::Error, not a retryable one: " << e.what();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("frame at exposure 0.0333333 s arrived incomplete 4 "
+                                         "times (last: MISSING_PACKETS in grab 3)"),
+              std::string::npos)
+        << e.what();
+    EXPECT_EQ(e.hint(), "check the network/cable or raise --retries");
+  }
+  EXPECT_EQ(cam.grabs, 4);
+
+  cam = ScriptedCamera();
+  cam.incomplete = {0, 1, 2};  // exactly the limit: fine
+  EXPECT_EQ(capture_bracket(cam, proj, cv::Mat(8, 8, CV_8UC1), "black", o).retries, 3);
+}
+
+TEST(CaptureBracket, RejectsACameraThatIgnoresTheExposure) {
+  ScriptedCamera cam;
+  cam.rounding_error_s = 0.01;  // 30% off at 1/30 s
+  RecordingProjector proj(30);
+  EXPECT_THROW(capture_bracket(cam, proj, cv::Mat(8, 8, CV_8UC1), "white", fast()), Error);
+}
+
+TEST(CaptureBracket, RefreshRateMustFitTheProjector) {
+  ScriptedCamera cam;
+  RecordingProjector proj(60);
+  BracketOptions o = fast();
+  o.refresh_hz = 30;  // 1/30 s is two 60 Hz periods: fine
+  EXPECT_NO_THROW(capture_bracket(cam, proj, cv::Mat(8, 8, CV_8UC1), "white", o));
+  o.refresh_hz = 25;  // 1/25 s is 2.4 periods of 60 Hz
+  EXPECT_THROW(capture_bracket(cam, proj, cv::Mat(8, 8, CV_8UC1), "white", o), UsageError);
+}
+
+TEST(CaptureBracket, ProgressCanCancel) {
+  ScriptedCamera cam;
+  RecordingProjector proj(30);
+  EXPECT_THROW(capture_bracket(cam, proj, cv::Mat(8, 8, CV_8UC1), "white", fast(),
+                               [](double f, std::string_view) { return f < 0.5; }),
+               Cancelled);
+  EXPECT_EQ(cam.grabs, 4);
+}
+
+}  // namespace
+}  // namespace tl::acquire
