@@ -18,10 +18,12 @@ all: build
 deps:
 	scripts/install-deps.sh
 
+# CMake's generated makefiles are not ours: they get neither this file's MAKEFLAGS
+# (--warn-undefined-variables would flood the log) nor its jobserver (-j is explicit).
 build:
 	@scripts/install-deps.sh --check 2>/dev/null || scripts/install-deps.sh
 	@[[ -f $(BUILD)/CMakeCache.txt ]] || cmake -S . -B $(BUILD) $(CMAKE_FLAGS)
-	cmake --build $(BUILD) -j$(JOBS)
+	MAKEFLAGS= cmake --build $(BUILD) -j$(JOBS)
 
 # Unit tests (GoogleTest) and CLI tests (bats), all through CTest.
 test: build
@@ -32,7 +34,7 @@ test-asan:
 	$(MAKE) test BUILD=build-asan CMAKE_FLAGS=-DTL_SANITIZE=ON
 
 bench: build
-	cmake --build $(BUILD) -j$(JOBS) --target benchmarks
+	MAKEFLAGS= cmake --build $(BUILD) -j$(JOBS) --target benchmarks
 
 # The main job. Until the acquisition and factorisation pipelines land it writes the
 # projector pattern set of the demo acquisition.

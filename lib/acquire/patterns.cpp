@@ -52,6 +52,11 @@ bool PatternOptions::IsValid(std::string* error) const {
     return fail("ROI " + to_string(r) + " lies outside the " + to_string(projector) +
                 " projector; choose an ROI within 0,0," + std::to_string(projector.w) + "," +
                 std::to_string(projector.h));
+  const Rect d = effective_dot_roi();
+  if (!d.inside(projector))
+    return fail("dot ROI " + to_string(d) + " lies outside the " + to_string(projector) +
+                " projector; choose a dot ROI within 0,0," + std::to_string(projector.w) + "," +
+                std::to_string(projector.h));
   if (spacing < 1) return fail("grid spacing must be at least 1, got " + std::to_string(spacing));
   if (spacing > std::min(r.w, r.h))
     return fail("grid spacing " + std::to_string(spacing) + " is larger than the ROI (" +
@@ -71,13 +76,14 @@ bool PatternOptions::IsValid(std::string* error) const {
   for (int k = 0; k < dot_shifts; ++k) {
     const int shift = k * dot_spacing / dot_shifts;
     int first, nx, ny;
-    lattice(r.x, r.w, ra + 1, shift, dot_spacing, &first, &nx);
-    lattice(r.y, r.h, ra + 1, shift, dot_spacing, &first, &ny);
+    lattice(d.x, d.w, ra + 1, shift, dot_spacing, &first, &nx);
+    lattice(d.y, d.h, ra + 1, shift, dot_spacing, &first, &ny);
     if (nx < 4 || ny < 4)
-      return fail("the ROI " + to_string(r) + " holds only " + std::to_string(nx) + "x" +
+      return fail("the dot ROI " + to_string(d) + " holds only " + std::to_string(nx) + "x" +
                   std::to_string(ny) + " dots at dot spacing " + std::to_string(dot_spacing) +
                   " (shift " + std::to_string(shift) +
-                  "); homography fitting needs at least 4x4: use a smaller --dot-spacing");
+                  "); homography fitting needs at least 4x4: use a smaller --dot-spacing or a "
+                  "larger --dot-roi");
   }
   return true;
 }
@@ -94,6 +100,7 @@ PatternSet plan_patterns(const PatternOptions& opt) {
   PatternSet set;
   set.projector = opt.projector;
   set.roi = opt.effective_roi();
+  set.dot_roi = opt.effective_dot_roi();
   set.bit_depth = opt.bit_depth;
   set.spacing = opt.spacing;
   const Rect& r = set.roi;
@@ -116,8 +123,9 @@ PatternSet plan_patterns(const PatternOptions& opt) {
     p.radius = opt.dot_radius;
     p.anchor_radius = ra;
     int x0, y0, nx, ny;
-    lattice(r.x, r.w, ra + 1, p.shift_x, opt.dot_spacing, &x0, &nx);
-    lattice(r.y, r.h, ra + 1, p.shift_y, opt.dot_spacing, &y0, &ny);
+    const Rect& d = set.dot_roi;
+    lattice(d.x, d.w, ra + 1, p.shift_x, opt.dot_spacing, &x0, &nx);
+    lattice(d.y, d.h, ra + 1, p.shift_y, opt.dot_spacing, &y0, &ny);
     // The L of anchors: three along x, one more along y, around the lattice's middle.
     const int ci = nx / 2 - 1, cj = ny / 2 - 1;
     auto is_anchor = [&](int i, int j) {
@@ -196,6 +204,7 @@ cv::Mat render_pattern(const PatternSet& set, const Pattern& p) {
 void to_json(const PatternSet& set, io::Json& out) {
   out["projector"] = {set.projector.w, set.projector.h};
   out["roi"] = {set.roi.x, set.roi.y, set.roi.w, set.roi.h};
+  out["dot_roi"] = {set.dot_roi.x, set.dot_roi.y, set.dot_roi.w, set.dot_roi.h};
   out["bit_depth"] = set.bit_depth;
   out["white_level"] = set.white_level();
   out["spacing"] = set.spacing;
@@ -242,6 +251,12 @@ PatternSet pattern_set_from_json(const io::Json& doc, const std::string& source)
     const auto& roi = doc.at("roi");
     set.roi = {roi.at(0).get<int>(), roi.at(1).get<int>(), roi.at(2).get<int>(),
                roi.at(3).get<int>()};
+    if (doc.contains("dot_roi")) {
+      const auto& d = doc.at("dot_roi");
+      set.dot_roi = {d.at(0).get<int>(), d.at(1).get<int>(), d.at(2).get<int>(), d.at(3).get<int>()};
+    } else {
+      set.dot_roi = set.roi;
+    }
     set.bit_depth = doc.at("bit_depth").get<int>();
     set.spacing = doc.at("spacing").get<int>();
     for (const auto& j : doc.at("patterns")) {

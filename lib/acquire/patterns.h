@@ -27,6 +27,7 @@ namespace tl::acquire {
 struct PatternOptions {
   Size projector{1024, 768};
   Rect roi{};           // empty: the whole projector
+  Rect dot_roi{};       // where the dots go; empty: the ROI (a larger area fits better)
   int spacing = 21;     // grid spacing S (pixels); S*S grid patterns
   int dot_radius = 3;   // dot radius r (pixels)
   int dot_spacing = 32; // dot lattice spacing D (pixels)
@@ -36,6 +37,7 @@ struct PatternOptions {
 
   // The ROI in use: `roi`, or the whole projector when it is empty.
   Rect effective_roi() const { return roi.empty() ? Rect{0, 0, projector.w, projector.h} : roi; }
+  Rect effective_dot_roi() const { return dot_roi.empty() ? effective_roi() : dot_roi; }
   // False with a message saying what is wrong and what to do.
   bool IsValid(std::string* error) const;
 };
@@ -60,6 +62,7 @@ struct Pattern {
 struct PatternSet {
   Size projector;
   Rect roi;
+  Rect dot_roi;
   int bit_depth = 8;
   int spacing = 0;
   std::vector<Pattern> patterns;  // in display order: black, white, dots, then grid (shuffled)

@@ -42,6 +42,9 @@ int main(int argc, char** argv) {
                        "patterns");
   tool.option("--projector", opt.projector, "Projector resolution");
   tool.option("--roi", opt.roi, "Region of interest in projector pixels, or all");
+  tool.option("--dot-roi", opt.dot_roi,
+              "Where the calibration dots go (a larger area than the ROI fits better)")
+      ->default_str("the ROI");
   tool.option("--spacing", opt.spacing, "Grid spacing S: one lit pixel every S pixels; S*S patterns", 1,
               1 << 20);
   tool.option("--dot-radius", opt.dot_radius, "Radius of the calibration dots (pixels)", 1, 1 << 16);

@@ -1,0 +1,185 @@
+#!/usr/bin/env bats
+# cam-bracket: the virtual rig and a real Aravis camera (arv-fake-gv-camera on 127.0.0.1)
+# through one tool, with packet loss, a killed camera and bad input.
+
+load test_helper
+
+rigs="$TL_SOURCE_DIR/examples/rigs"
+materials="$TL_SOURCE_DIR/examples/materials"
+
+# A pattern set for the small rig's 256x192 projector, and the fake camera's rig file.
+make_patterns() {
+  proj-pattern --projector 256x192 --roi 96,64,32,32 --dot-roi 0,0,256,192 --spacing 15 \
+    --dot-spacing 24 -o p -q
+}
+
+aravis_rig() {
+  cat > aravis.json <<JSON
+{"schema": "rig/1",
+ "camera": {"kind": "aravis", "device": "Aravis-Fake-TLBATS", "resolution": [512, 512],
+            "bit_depth": 8, "cfa": "RGGB"},
+ "projector": {"kind": "none", "resolution": [256, 192], "refresh_hz": 30},
+ "geometry": {"scale": 1.5}}
+JSON
+}
+
+# Starts the fake camera; one at a time per machine (it holds the GigE Vision port), so the
+# lock is the one the Aravis unit tests take too.
+start_camera() {
+  exec 9> /tmp/translucent-fake-gv-camera.lock
+  flock -w 120 9
+  arv-fake-gv-camera-0.8 -i 127.0.0.1 -s TLBATS 3>&- 9>&- &
+  camera_pid=$!
+  sleep 1
+}
+
+stop_camera() {
+  if [[ -n ${camera_pid:-} ]]; then
+    kill -CONT "$camera_pid" 2> /dev/null || true
+    kill "$camera_pid" 2> /dev/null || true
+    wait "$camera_pid" 2> /dev/null || true
+    camera_pid=
+  fi
+  exec 9>&-
+}
+
+teardown() {
+  stop_camera
+  /usr/bin/python3 "$TL_SOURCE_DIR/tests/validate_manifests.py" --manifests \
+    "$TL_SOURCE_DIR/schemas" "$BATS_TEST_TMPDIR"
+}
+
+aravis_bracket() {
+  cam-bracket --rig aravis.json --patterns p/patterns.json --pattern white \
+    --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 "$@"
+}
+
+@test "--help teaches, --version names the tool, bad arguments exit 2" {
+  run cam-bracket --help
+  assert_success
+  assert_output --partial "--rig"
+  assert_output --partial "Examples:"
+  run cam-bracket --version
+  assert_success
+  run cam-bracket --rig x.json --patterns p.json --pattern black --retries abc -o r.h5
+  assert_failure 2
+  assert_output --partial "--retries: 'abc' is not a whole number"
+  run cam-bracket --patterns p.json --pattern black -o r.h5
+  assert_failure 2
+  assert_output --partial "--rig is required"
+}
+
+@test "virtual rig: a bracket of whole refresh periods, raw/1 file and valid manifest" {
+  make_patterns
+  rig-sim truth "$materials/checker4.json" --origin 96,64 -o truth.h5 -q
+  run cam-bracket --rig "$rigs/small.json" --patterns p/patterns.json --pattern grid-03-04 \
+    --scene sample --truth truth.h5 -o grid.h5
+  assert_success
+  validate grid.h5.json
+  run sss-info --expect raw --require /frames:uint16:7,240,320 grid.h5
+  assert_success
+  run /usr/bin/python3 -c "
+import json; m = json.load(open('grid.h5.json'))
+e = m['exposure_s']
+assert len(e) == 7 and abs(e[0] - 1/30) < 1e-5 and abs(e[-1] - 2) < 1e-9, e
+for x in e: assert abs(x * 30 - round(x * 30)) < 1e-3, x
+assert m['pattern'] == 'grid-03-04' and m['cfa'] == 'RGGB' and m['stats']['retries'] == 0"
+  assert_success
+  # Same seed, same bytes; another capture index, other noise.
+  cam-bracket --rig "$rigs/small.json" --patterns p/patterns.json --pattern grid-03-04 \
+    --scene sample --truth truth.h5 -o again.h5 -q
+  cmp grid.h5 again.h5
+  cam-bracket --rig "$rigs/small.json" --patterns p/patterns.json --pattern grid-03-04 \
+    --scene sample --truth truth.h5 --capture 1 -o other.h5 -q
+  run cmp -s grid.h5 other.h5
+  assert_failure
+}
+
+@test "bad input: unknown pattern, wrong projector size, bad rig, --scene on hardware" {
+  make_patterns
+  run cam-bracket --rig "$rigs/small.json" --patterns p/patterns.json --pattern grid-99-99 -o r.h5
+  assert_failure 1
+  assert_output --partial "pattern 'grid-99-99' is not in the pattern set"
+  proj-pattern --projector 320x240 --dot-spacing 24 --spacing 15 -o q -q
+  run cam-bracket --rig "$rigs/small.json" --patterns q/patterns.json --pattern white -o r.h5
+  assert_failure 1
+  assert_output --partial "the rig's projector is 256x192"
+  echo '{"schema": "rig/1", "camera": {"kind": "laser"}}' > bad.json
+  run cam-bracket --rig bad.json --patterns p/patterns.json --pattern white -o r.h5
+  assert_failure 1
+  assert_output --partial "camera.kind"
+  aravis_rig
+  run cam-bracket --rig aravis.json --patterns p/patterns.json --pattern white --scene cover -o r.h5
+  assert_failure
+  assert_not_exist r.h5
+}
+
+@test "aravis: a camera id that does not exist is a clear error" {
+  make_patterns
+  aravis_rig
+  run aravis_bracket -o r.h5
+  assert_failure 1
+  assert_output --partial "Aravis-Fake-TLBATS"
+  assert_not_exist r.h5
+}
+
+@test "aravis: the fake camera captures a Bayer bracket with its manifest" {
+  make_patterns
+  aravis_rig
+  start_camera
+  run aravis_bracket -o white.h5
+  assert_success
+  validate white.h5.json
+  run sss-info --expect raw --require /frames:uint16:0,96,128 white.h5
+  assert_success
+  run /usr/bin/python3 -c "
+import json; m = json.load(open('white.h5.json'))
+assert m['cfa'] == 'RGGB' and m['bit_depth'] == 8, m
+assert m['camera']['serial'] == 'TLBATS', m['camera']
+assert len(m['exposure_s']) == 4"
+  assert_success
+}
+
+@test "aravis: 10% packet loss completes through retries; hopeless loss fails with no output" {
+  make_patterns
+  aravis_rig
+  start_camera
+  shim="$TL_SOURCE_DIR/build/test-lib/libtl_udp_loss.so"
+  [[ -f $shim ]] || shim="$(dirname "$TL_BIN")/test-lib/libtl_udp_loss.so"
+  run env LD_PRELOAD="$shim" TL_UDP_LOSS=0.10 TL_UDP_LOSS_SEED=3 \
+    cam-bracket --rig aravis.json --patterns p/patterns.json --pattern white \
+    --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 \
+    --no-packet-socket --retries 40 -o lossy.h5
+  assert_success
+  run /usr/bin/python3 -c "
+import json; m = json.load(open('lossy.h5.json'))
+assert m['stats']['frames'] == 4 and m['stats']['retries'] > 0, m['stats']"
+  assert_success
+  run env LD_PRELOAD="$shim" TL_UDP_LOSS=0.8 TL_UDP_LOSS_SEED=3 \
+    cam-bracket --rig aravis.json --patterns p/patterns.json --pattern white \
+    --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 \
+    --no-packet-socket --retries 2 -o hopeless.h5
+  assert_failure 1
+  assert_output --partial "arrived incomplete"
+  assert_not_exist hopeless.h5
+}
+
+@test "aravis: the camera killed mid-bracket is a clear error; earlier output intact; re-run works" {
+  make_patterns
+  aravis_rig
+  start_camera
+  aravis_bracket -o first.h5 -q
+  cp first.h5 first.copy
+  aravis_bracket --longest 2 -o second.h5 &
+  pid=$!
+  sleep 1.5
+  kill -9 "$camera_pid"
+  run wait "$pid"
+  assert_failure
+  assert_not_exist second.h5
+  cmp first.h5 first.copy
+  stop_camera
+  start_camera
+  run aravis_bracket -o second.h5
+  assert_success
+}

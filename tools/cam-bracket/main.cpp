@@ -1,0 +1,147 @@
+// cam-bracket: shows one projector pattern and captures an exposure bracket of raw frames.
+#include <chrono>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+
+#include "acquire/bracket.h"
+#include "acquire/patterns.h"
+#include "acquire/raw.h"
+#include "acquire/rig_devices.h"
+#include "cli/tool.h"
+#include "io/atomic.h"
+#include "io/manifest.h"
+#include "util/error.h"
+#include "util/rng.h"
+
+namespace fs = std::filesystem;
+using namespace tl;
+
+namespace {
+
+const char* kExamples =
+    "  cam-bracket --rig examples/rigs/small.json --patterns patterns/patterns.json \\\n"
+    "      --pattern grid-03-07 --scene sample -o raw/grid-03-07.h5\n"
+    "  cam-bracket --rig lab.json --patterns patterns/patterns.json --pattern black \\\n"
+    "      --capture 17 -o raw/black-017.h5      (one of ~100 black captures)\n"
+    "  cam-bracket --rig lab.json ... --no-packet-socket --retries 10   (a GigE camera)\n";
+
+// One noise stream per (seed, pattern, capture): repeated captures of one pattern (the ~100
+// black frames) must not share their noise.
+std::uint64_t capture_seed(std::uint64_t seed, const std::string& pattern, int capture) {
+  std::uint64_t h = 1469598103934665603ull;  // FNV-1a of the pattern id
+  for (unsigned char c : pattern) h = (h ^ c) * 1099511628211ull;
+  return Rng(seed ^ h, static_cast<std::uint64_t>(capture)).next();
+}
+
+cv::Mat load_pattern(const fs::path& dir, const acquire::Pattern& p, Size projector) {
+  const fs::path file = dir / p.file();
+  const cv::Mat img = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
+  if (img.empty())
+    throw Error("cannot read pattern image " + quote(file.string()),
+                "re-create the pattern set with proj-pattern");
+  if ((img.type() != CV_8UC1 && img.type() != CV_16UC1) || img.cols != projector.w ||
+      img.rows != projector.h)
+    throw Error("pattern image " + quote(file.string()) + " is " + std::to_string(img.cols) + "x" +
+                    std::to_string(img.rows) + ", the rig's projector is " + to_string(projector),
+                "make the pattern set for this projector (proj-pattern --projector)");
+  return img;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cli::Tool tool("cam-bracket",
+                 "Show one projector pattern and capture an exposure bracket of raw frames, with "
+                 "the camera and projector a rig file names: the virtual rig or real hardware.",
+                 kExamples);
+  fs::path rig_path, patterns_path;
+  std::string pattern_id, scene;
+  fs::path truth;
+  int capture = 0;
+  acquire::BracketOptions b;
+  acquire::AravisOptions arv;
+  bool no_packet_socket = false;
+  Rect camera_roi{};
+  tool.describe_output("Output raw bracket (raw/1 HDF5; a manifest is written beside it)");
+  tool.option("--rig", rig_path, "Rig file (rig/1): camera, projector, geometry, scene")->required();
+  tool.option("--patterns", patterns_path, "patterns.json of the pattern set")->required();
+  tool.option("--pattern", pattern_id, "Id of the pattern to show (e.g. grid-03-07, black)")
+      ->required();
+  tool.option("--scene", scene, "Virtual rig only: cover (white cover) or sample; default: the "
+                                "rig file's");
+  tool.option("--truth", truth, "Virtual rig only: ground-truth responses.h5 of the sample "
+                                "(rig-sim truth), instead of the rig file's");
+  tool.option("--capture", capture, "Index of a repeated capture of one pattern (noise stream)",
+              0, 1 << 30);
+  tool.option("--shortest", b.shortest_s, "Shortest exposure, s (0: one refresh period)");
+  tool.option("--longest", b.longest_s, "Longest exposure, s (rounded down to whole periods)");
+  tool.option("--count", b.count, "Exposures spaced evenly in log (0: doubling)", 0, 64);
+  tool.option("--refresh-hz", b.refresh_hz, "Refresh rate exposures are multiples of (0: the "
+                                            "projector's)");
+  tool.option("--settle", b.settle_s, "Wait after showing the pattern, s");
+  tool.option("--retries", b.max_retries, "Captures of one frame that may arrive incomplete", 0,
+              1000);
+  tool.option("--pixel-format", arv.pixel_format, "Aravis: pixel format (e.g. BayerRG16)");
+  tool.option("--camera-roi", camera_roi, "Aravis: sensor region X,Y,W,H, or all");
+  tool.flag("--no-packet-socket", no_packet_socket,
+            "Aravis: receive the stream with plain sockets, not a packet ring");
+  tool.option("--timeout-margin", arv.timeout_margin_s, "Aravis: grab timeout beyond the exposure, s");
+
+  return tool.run(argc, argv, [&] {
+    const auto start = std::chrono::steady_clock::now();
+    const fs::path out = tool.standard().output;
+    io::check_output(out, tool.standard().overwrite, {rig_path, patterns_path, truth});
+    io::check_output(io::manifest_path(out), true, {rig_path, patterns_path, truth});
+    if (std::string why; !b.IsValid(&why)) throw UsageError(why);
+    arv.roi = camera_roi;
+    arv.packet_socket = !no_packet_socket;
+
+    const sim::RigOptions rig = sim::read_rig(rig_path);
+    const io::Json pdoc = io::read_manifest(patterns_path, "patterns");
+    const acquire::PatternSet set = acquire::pattern_set_from_json(pdoc, patterns_path.string());
+    const acquire::Pattern& pattern = set.find(pattern_id);
+    const cv::Mat image = load_pattern(patterns_path.parent_path(), pattern, rig.projector.resolution);
+
+    acquire::RigDevices dev =
+        acquire::open_rig_devices(rig, capture_seed(tool.standard().seed, pattern_id, capture), arv);
+    if ((!scene.empty() || !truth.empty()) && !dev.virtual_rig)
+      throw UsageError("--scene and --truth apply to the virtual rig only",
+                       "for real hardware, put the white cover on or take it off by hand");
+    if (!truth.empty()) dev.virtual_rig->set_responses(truth);
+    if (!scene.empty()) dev.virtual_rig->set_scene(sim::parse_scene_kind(scene));
+    const acquire::RawBracket bracket = acquire::capture_bracket(
+        *dev.camera, *dev.projector, image, pattern_id, b, tool.progress());
+    acquire::write_raw(out, bracket);
+
+    io::Manifest m = tool.manifest("raw/1");
+    m.add_input(rig_path);
+    m.add_input(patterns_path);
+    m.add_input(patterns_path.parent_path() / pattern.file());
+    if (dev.virtual_rig && dev.virtual_rig->scene() == sim::SceneKind::kSample)
+      m.add_input(dev.virtual_rig->options().scene.responses);
+    m.add_output(out, {bracket.frames.size(), std::size_t(bracket.height()),
+                       std::size_t(bracket.width())},
+                 "uint16");
+    m["pattern"] = pattern_id;
+    m["cfa"] = acquire::cfa_name(bracket.cfa);
+    m["bit_depth"] = bracket.bit_depth;
+    m["camera"] = {{"model", bracket.camera_model}, {"serial", bracket.camera_serial}};
+    io::Json exposures = io::Json::array();
+    int saturated = 0;
+    const int sat = (1 << bracket.bit_depth) - 1;
+    for (const auto& f : bracket.frames) {
+      exposures.push_back(f.exposure_s);
+      for (auto v : f.pixels) saturated += v >= sat;
+    }
+    m["exposure_s"] = exposures;
+    m.stats() = {{"frames", bracket.frames.size()},
+                 {"retries", bracket.retries},
+                 {"saturated_samples", saturated}};
+    m.timing()["seconds"] =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    m.write(io::manifest_path(out));
+    tool.note(pattern_id + ": " + std::to_string(bracket.frames.size()) + " exposures" +
+              (bracket.retries ? ", " + std::to_string(bracket.retries) + " retries" : "") +
+              " -> " + out.string());
+  });
+}
