@@ -1,0 +1,29 @@
+// load_model: the one place that maps a file's kind to the Model that reads it. Each model
+// kind's reader lives with the tool that writes it; this file only dispatches.
+#include <string>
+
+#include "factor/model.h"
+#include "factor/responses_model.h"
+#include "io/h5.h"
+#include "util/error.h"
+
+namespace tl::factor {
+
+std::unique_ptr<Model> load_model(const std::filesystem::path& path) {
+  const std::string name = quote(path.string());
+  const std::string models = "pass a responses.h5, model-nmf.h5 or model-svdga.h5";
+  std::string schema;
+  {
+    const h5::File file = h5::File::open(path);
+    if (!file.has("schema"))
+      throw Error(name + " has no 'schema' attribute, so it is not a translucent model", models);
+    schema = file.get_string("schema");
+  }
+  if (schema == "responses/1") return std::make_unique<ResponsesModel>(path);
+  if (schema.rfind("model-", 0) == 0)
+    throw Error(name + " is a " + schema + " file; this build reads responses/1 models only",
+                "use a translucent build that includes the tool which wrote it");
+  throw Error(name + " is a " + schema + " file, not a model", models);
+}
+
+}  // namespace tl::factor

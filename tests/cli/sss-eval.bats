@@ -1,0 +1,130 @@
+#!/usr/bin/env bats
+# sss-eval: a model against reference responses (Table 1 figures, error map, rows).
+
+load test_helper
+
+materials="$TL_SOURCE_DIR/examples/materials"
+
+@test "usage: --help and --version exit 0, bad arguments exit 2" {
+  run sss-eval --help
+  assert_success
+  assert_output --partial "--markdown"
+  run sss-eval --version
+  assert_success
+  assert_output --regexp "sss-eval \(translucent\) [0-9.]+"
+  run sss-eval
+  assert_failure 2
+  run sss-eval m.h5 -o e.exr
+  assert_failure 2
+  assert_output --partial "reference is required"
+  run sss-eval m.h5 r.h5
+  assert_failure 2
+  assert_output --partial "--output is required"
+  run sss-eval m.h5 r.h5 -o e.exr --frobnicate
+  assert_failure 2
+}
+
+@test "truth against itself: zero error, ratio 1, valid manifest, map, JSON and table row" {
+  rig-sim truth "$materials/checker4.json" -o truth.h5
+  run sss-eval truth.h5 truth.h5 -o errors.exr --json row.json --markdown table.md
+  assert_success
+  assert_output --partial "truth: relative error 0.000000 / 0.000000 / 0.000000, ratio 1/1"
+  validate errors.exr.json
+  run sss-info errors.exr
+  assert_success
+  assert_output --partial "size: 32x32"
+  run /usr/bin/python3 -c "
+import json; r = json.load(open('row.json'))
+assert r['relative_error'] == {'min': 0, 'avg': 0, 'max': 0}, r
+assert r['rmse'] == 0 and r['psnr_db'] is None and r['ratio'] == 1, r
+assert r['original_bytes'] == 32 * 32 * 15 * 15 * 3 * 4 == r['factored_bytes'], r
+assert r['method'] == 'responses' and r['name'] == 'truth', r"
+  assert_success
+  run cat table.md
+  assert_line --index 0 --partial "| name | method | grid | K |"
+  assert_line --index 2 --partial "| truth | responses | 32x32 | 15 | 2.76 MB | 2.76 MB | 1/1 |"
+}
+
+@test "another material as the model: its errors; rows are added and replaced by name" {
+  rig-sim truth "$materials/checker4.json" -o truth.h5
+  rig-sim truth "$materials/checker8.json" -o other.h5
+  sss-eval truth.h5 truth.h5 -o exact.exr --markdown table.md
+  run sss-eval other.h5 truth.h5 -o errors.exr --name checker8 --json - --markdown table.md -q
+  assert_success
+  run /usr/bin/python3 -c "
+import json, sys; r = json.loads(sys.argv[1])
+e = r['relative_error']
+assert 0 <= e['min'] <= e['avg'] <= e['max'] and e['max'] > 0.1, e
+assert r['psnr_db'] > 0 and r['rmse'] > 0, r" "$output"
+  assert_success
+  [ "$(wc -l < table.md)" = 4 ]
+  sss-eval other.h5 truth.h5 -o errors.exr --name checker8 --markdown table.md --overwrite
+  [ "$(wc -l < table.md)" = 4 ]
+  grep -q '^| checker8 | responses |' table.md
+  echo "# my notes" > notes.md
+  run sss-eval other.h5 truth.h5 -o e2.exr --markdown notes.md
+  assert_failure 1
+  assert_output --partial "'notes.md' is not a table that sss-eval writes"
+}
+
+@test "the relative-error map is deterministic and restat keeps it" {
+  rig-sim truth "$materials/checker4.json" -o truth.h5
+  rig-sim truth "$materials/checker8.json" -o other.h5
+  sss-eval other.h5 truth.h5 -o a.exr
+  sss-eval other.h5 truth.h5 -o b.exr --threads 1
+  cmp a.exr b.exr
+  touch -d 2020-01-01 a.exr
+  sss-eval other.h5 truth.h5 -o a.exr --overwrite
+  [ "$(stat -c %Y a.exr)" = "$(date -d 2020-01-01 +%s)" ]
+}
+
+@test "a chain: truth -> cluster, and the clusters file is refused as a model" {
+  rig-sim truth "$materials/checker4.json" -o truth.h5
+  cluster truth.h5 --clusters 2 -o clusters.h5
+  run sss-eval clusters.h5 truth.h5 -o e.exr
+  assert_failure 1
+  assert_output --partial "'clusters.h5' is a clusters/1 file, not a model"
+  assert_not_exist e.exr
+}
+
+# resized FILE EDIT: checker4 with its top-level grid edited by the Python statement EDIT.
+resized() {
+  /usr/bin/python3 - "$materials/checker4.json" "$2" > "$1" <<'PY'
+import json, sys
+d = json.load(open(sys.argv[1]))
+d.pop("presets")
+exec(sys.argv[2])
+print(json.dumps(d))
+PY
+}
+
+@test "errors: mismatched reference, truncated responses, existing output" {
+  rig-sim truth "$materials/checker4.json" -o truth.h5
+  resized wide.json 'd["grid"]["width"] = 24'
+  resized k11.json 'd["kernel_size"] = 11'
+  rig-sim truth wide.json -o wide.h5
+  rig-sim truth k11.json -o k11.h5
+  run sss-eval wide.h5 truth.h5 -o e.exr
+  assert_failure 1
+  assert_output --partial "model 'wide.h5' covers a 24x32 grid with K = 15, reference 'truth.h5' a 32x32 grid with K = 15; compare a model with the responses it was fitted to"
+  run sss-eval truth.h5 k11.h5 -o e.exr
+  assert_failure 1
+  assert_output --partial "covers a 32x32 grid with K = 15, reference 'k11.h5' a 32x32 grid with K = 11"
+  assert_not_exist e.exr
+  head -c 1000000 truth.h5 > cut.h5
+  run sss-eval cut.h5 truth.h5 -o e.exr
+  assert_failure 1
+  assert_output --partial "'cut.h5'"
+  assert_output --partial "truncated"
+  run sss-eval truth.h5 cut.h5 -o e.exr
+  assert_failure 1
+  assert_output --partial "truncated"
+  assert_not_exist e.exr
+  sss-eval truth.h5 truth.h5 -o e.exr
+  run sss-eval truth.h5 truth.h5 -o e.exr
+  assert_failure 2
+  assert_output --partial "exists; pass --overwrite"
+  run sss-eval truth.h5 truth.h5 -o truth.h5 --overwrite
+  assert_failure 2
+  assert_output --partial "is also an input"
+}
