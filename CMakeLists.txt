@@ -70,6 +70,8 @@ file(GLOB_RECURSE TL_TEST_SOURCES CONFIGURE_DEPENDS lib/*_test.cpp)
 list(FILTER TL_TEST_SOURCES EXCLUDE REGEX "/aravis_[a-z_]*_test\\.cpp$")
 add_executable(unit_tests ${TL_TEST_SOURCES})
 target_link_libraries(unit_tests PRIVATE translucent GTest::gtest GTest::gtest_main GTest::gmock)
+target_include_directories(unit_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+
 include(GoogleTest)
 gtest_discover_tests(unit_tests WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES ENVIRONMENT "TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
@@ -79,11 +81,17 @@ gtest_discover_tests(unit_tests WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_
 file(GLOB TL_SUPPORT_SOURCES CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/support/*.cpp)
 # fake_gv_camera.cpp is the Aravis tests' fixture library, not a program.
 list(FILTER TL_SUPPORT_SOURCES EXCLUDE REGEX "fake_gv_camera\\.cpp$")
+# Programs are named tl-<name> (underscores as dashes): raw_fixture.cpp -> tl-raw-fixture.
 foreach(src ${TL_SUPPORT_SOURCES})
   get_filename_component(name ${src} NAME_WE)
-  add_executable(${name} ${src})
-  target_link_libraries(${name} PRIVATE translucent)
-  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/test-bin)
+  string(REPLACE "_" "-" support "${name}")
+  if(NOT support MATCHES "^tl-")
+    set(support "tl-${support}")
+  endif()
+  add_executable(${support} ${src})
+  target_link_libraries(${support} PRIVATE translucent)
+  target_include_directories(${support} PRIVATE ${CMAKE_SOURCE_DIR}/tests)
+  set_target_properties(${support} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/test-bin)
 endforeach()
 
 # Aravis camera tests, against arv-fake-gv-camera-0.8 on 127.0.0.1. Only one fake camera can
@@ -152,6 +160,7 @@ foreach(src ${TL_BENCH_SOURCES})
   get_filename_component(name ${src} NAME_WE)
   add_executable(bench_${name} EXCLUDE_FROM_ALL ${src})
   target_link_libraries(bench_${name} PRIVATE translucent)
+  target_include_directories(bench_${name} PRIVATE ${CMAKE_SOURCE_DIR}/tests)
   if(benchmark_FOUND)
     target_link_libraries(bench_${name} PRIVATE benchmark::benchmark)
   endif()

@@ -1,7 +1,7 @@
 // Benchmark: seconds and peak memory to write the paper-size marble ground truth
 // (128 x 128 points, K = 39, 3 channels: 299 MB of responses), and the share of that spent
 // computing Rd versus compressing and writing it.
-//   build/bench/truth [examples/materials/marble.json]
+//   build/bin/bench_truth [examples/materials/marble.json]      (make bench builds it)
 #include <sys/resource.h>
 #include <unistd.h>
 

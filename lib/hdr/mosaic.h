@@ -1,0 +1,36 @@
+#pragma once
+// hdr/<pattern>.exr: a linear HDR Bayer mosaic as hdr-merge writes it (kind "hdr/1").
+//
+// OpenEXR, one float32 channel Y, row-major, top row first, values in DN/s, and string
+// attributes: schema "hdr/1", cfa (RGGB, BGGR, GRBG, GBRG or mono), units "DN/s",
+// camera_model, camera_serial, bit_depth, pattern, black_subtracted and flat_fielded
+// ("yes"/"no"), saturated_pixels (pixels holding only a lower bound, decimal). Later tools
+// (demosaic, hdr-merge --flat) check the camera fields against their other inputs.
+
+#include <cstddef>
+#include <filesystem>
+#include <string>
+
+#include "hdr/merge.h"
+#include "io/atomic.h"
+
+namespace tl::hdr {
+
+struct MosaicInfo {
+  SensorId sensor;  // width, height and cfa repeat the image's
+  std::string pattern;
+  bool black_subtracted = false;
+  bool flat_fielded = false;
+  std::size_t saturated = 0;
+};
+
+// Writes atomically (restat). Throws tl::Error for a failed write.
+io::CommitResult write_mosaic(const std::filesystem::path& path, const HdrImage& image,
+                              const MosaicInfo& info);
+
+// Reads a one-channel mosaic with a known `cfa` attribute; `saturated` comes back all 0 (the
+// file keeps only the count, in info). Throws tl::Error naming the file for another channel
+// layout, a missing or unknown cfa, or units other than DN/s.
+HdrImage read_mosaic(const std::filesystem::path& path, MosaicInfo* info);
+
+}  // namespace tl::hdr
