@@ -27,10 +27,11 @@ find_package(OpenSSL REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenEXR 3 REQUIRED)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs highgui)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs highgui calib3d)
 pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
 # The projector window checks its X display with xcb before highgui (Qt) would abort on it.
 pkg_check_modules(XCB REQUIRED IMPORTED_TARGET xcb)
+find_package(Ceres 2 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 set(HDF5_PREFER_PARALLEL OFF)
 find_package(HDF5 REQUIRED COMPONENTS C)
@@ -46,7 +47,7 @@ target_include_directories(translucent PUBLIC lib ${CMAKE_BINARY_DIR}/generated 
 target_compile_definitions(translucent PUBLIC ${HDF5_DEFINITIONS})
 target_link_libraries(translucent PUBLIC
   ${HDF5_C_LIBRARIES} OpenEXR::OpenEXR ${OpenCV_LIBS} Eigen3::Eigen
-  nlohmann_json::nlohmann_json CLI11::CLI11 OpenSSL::Crypto OpenMP::OpenMP_CXX)
+  nlohmann_json::nlohmann_json CLI11::CLI11 OpenSSL::Crypto OpenMP::OpenMP_CXX Ceres::ceres)
 # Aravis and xcb headers stay inside lib/acquire's .cpp files.
 target_link_libraries(translucent PRIVATE PkgConfig::ARAVIS PkgConfig::XCB)
 
