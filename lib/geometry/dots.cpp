@@ -25,6 +25,21 @@ double median(std::vector<double> v) {
 
 }  // namespace
 
+cv::Mat luminance(const exr::Image& image) {
+  if (image.channels != 1 && image.channels != 3)
+    throw Error("a dot capture must have 1 (Y) or 3 (R, G, B) channels, got " +
+                    std::to_string(image.channels),
+                "pass the demosaiced RGB EXR or a one-channel EXR");
+  cv::Mat y(image.height, image.width, CV_32FC1);
+  for (int r = 0; r < image.height; ++r)
+    for (int c = 0; c < image.width; ++c) {
+      float v = 0;
+      for (int k = 0; k < image.channels; ++k) v += image.at(c, r, k);
+      y.at<float>(r, c) = v / float(image.channels);
+    }
+  return y;
+}
+
 std::vector<Blob> detect_dots(const cv::Mat& image, const DotDetectOptions& opt) {
   if (image.empty() || image.type() != CV_32FC1)
     throw Error("dot detection needs a one-channel float image", "pass a linear EXR capture");

@@ -11,7 +11,14 @@
 #include <opencv2/core.hpp>
 #include <vector>
 
+#include "io/exr.h"
+
 namespace tl::geometry {
+
+// The brightness dot detection works on: a one-channel (Y) image as it is, an RGB image as
+// the mean of its channels (the dots are white, so every channel sees them). CV_32FC1.
+// Throws tl::Error for another channel count.
+cv::Mat luminance(const exr::Image& image);
 
 struct Blob {
   cv::Point2d centre;   // intensity-weighted centroid, background subtracted (camera pixels)

@@ -1,0 +1,121 @@
+// homography-fit: the projector -> camera homography from captures of the dot patterns on the
+// white cover; writes homography.json (homography/1, which is its own manifest).
+#include <chrono>
+#include <filesystem>
+#include <map>
+
+#include "acquire/patterns.h"
+#include "cli/tool.h"
+#include "geometry/dots.h"
+#include "geometry/homography.h"
+#include "io/exr.h"
+#include "io/manifest.h"
+#include "util/error.h"
+
+namespace fs = std::filesystem;
+using namespace tl;
+
+namespace {
+
+const char* kExamples =
+    "  homography-fit --patterns patterns/patterns.json --images rgb -o calib/homography.json\n"
+    "      every dots-* pattern's capture from rgb/<id>.exr\n"
+    "  homography-fit --patterns patterns/patterns.json dots-0=a.exr dots-2=b.exr -o h.json\n"
+    "      named captures of some of the dot patterns\n";
+
+// The captures to use: ID=FILE arguments, or every dots pattern's <dir>/<id>.exr.
+std::map<std::string, fs::path> captures(const acquire::PatternSet& set,
+                                         const std::vector<std::string>& args, const fs::path& dir) {
+  std::map<std::string, fs::path> out;
+  for (const auto& a : args) {
+    const auto eq = a.find('=');
+    if (eq == std::string::npos || eq == 0 || eq + 1 == a.size())
+      throw UsageError("capture " + quote(a) + " is not ID=FILE", "e.g. dots-0=rgb/dots-0.exr");
+    const std::string id = a.substr(0, eq);
+    const auto& p = set.find(id);
+    if (p.kind != acquire::PatternKind::kDots)
+      throw UsageError("pattern " + quote(id) + " is not a dots pattern", "pass dots-* captures only");
+    if (!out.emplace(id, a.substr(eq + 1)).second)
+      throw UsageError("pattern " + quote(id) + " is given twice", "pass each capture once");
+  }
+  if (!dir.empty()) {
+    for (const auto& p : set.patterns)
+      if (p.kind == acquire::PatternKind::kDots && !out.count(p.id)) out.emplace(p.id, dir / (p.id + ".exr"));
+  }
+  if (out.empty())
+    throw UsageError("no dot captures given", "pass --images DIR or ID=FILE arguments");
+  return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cli::Tool tool("homography-fit",
+                 "Fit the projector -> camera homography to captures of the dot calibration "
+                 "patterns on the white cover.",
+                 kExamples);
+  fs::path patterns_path, images_dir;
+  std::vector<std::string> args;
+  geometry::FitOptions fit_opt;
+  geometry::MatchOptions match_opt;
+  tool.describe_output("Output homography.json (homography/1)", "homography.json");
+  tool.option("--patterns", patterns_path, "The pattern set's patterns.json")->required();
+  tool.option("--images", images_dir, "Folder of the captures, <id>.exr per dots pattern");
+  tool.app().add_option("captures", args, "ID=FILE: the capture of one dots pattern (EXR, RGB or Y)");
+  tool.option("--ransac-px", fit_opt.ransac_px, "RANSAC inlier threshold, camera pixels");
+  tool.option("--huber-px", fit_opt.huber_px, "Huber loss scale of the refinement, camera pixels");
+  tool.option("--min-points", fit_opt.min_points, "Fewest matched dots accepted", 4, 1 << 20);
+  tool.option("--gate", match_opt.gate, "Matching gate, fraction of the dot spacing");
+
+  return tool.run(argc, argv, [&] {
+    const auto start = std::chrono::steady_clock::now();
+    if (!(match_opt.gate > 0 && match_opt.gate < 0.5))
+      throw UsageError("--gate must be in (0, 0.5), got " + std::to_string(match_opt.gate));
+    if (!(fit_opt.ransac_px > 0) || !(fit_opt.huber_px > 0))
+      throw UsageError("--ransac-px and --huber-px must be positive");
+    const fs::path out = tool.standard().output;
+    io::check_output(out, tool.standard().overwrite, {patterns_path});
+    const io::Json pdoc = io::read_manifest(patterns_path, "patterns");
+    const acquire::PatternSet set = acquire::pattern_set_from_json(pdoc, patterns_path.string());
+    const auto files = captures(set, args, images_dir);
+
+    io::Manifest m = tool.manifest("homography/1");
+    m.add_input(patterns_path);
+    std::vector<geometry::PatternMatch> matches;
+    Size camera{};
+    for (const auto& [id, file] : files) {
+      if (!fs::exists(file))
+        throw Error("the capture of " + quote(id) + ", " + quote(file.string()) + ", does not exist",
+                    "demosaic it first, or pass ID=FILE for the captures you have");
+      const exr::Image img = exr::read(file);
+      if (camera.w == 0) camera = {img.width, img.height};
+      if (camera != Size{img.width, img.height})
+        throw Error(quote(file.string()) + " is " + to_string(Size{img.width, img.height}) +
+                        ", the other captures are " + to_string(camera),
+                    "pass captures from one camera");
+      m.add_input(file);
+      matches.push_back(geometry::match_dots(set.find(id), geometry::luminance(img), match_opt));
+    }
+    const geometry::HomographyFit fit = geometry::fit_homography(matches, fit_opt);
+
+    geometry::Calibration cal{fit.h, fit.h_inv, set.projector, camera};
+    io::Json fields;
+    geometry::to_json(cal, fields);
+    for (auto& [k, v] : fields.items()) m[k] = v;
+    io::Json per = io::Json::array();
+    for (std::size_t k = 0; k < fit.patterns.size(); ++k) {
+      const auto& p = fit.patterns[k];
+      per.push_back({{"id", p.id}, {"expected", p.expected}, {"detected", matches[k].detected},
+                     {"rejected", matches[k].rejected}, {"matched", p.total}, {"inliers", p.inliers}});
+    }
+    m.stats() = {{"rms_px", fit.rms_px}, {"max_px", fit.max_px}, {"inliers", fit.inliers},
+                 {"total", fit.total}, {"ceres_iterations", fit.ceres_iterations}, {"patterns", per}};
+    m.timing()["seconds"] =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    m.write(out);
+    char line[160];
+    std::snprintf(line, sizeof line, "%s: %d/%d dots, RMS %.4f px, max %.4f px", out.string().c_str(),
+                  fit.inliers, fit.total, fit.rms_px, fit.max_px);
+    tool.note(line);
+  });
+}
