@@ -36,6 +36,9 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 set(HDF5_PREFER_PARALLEL OFF)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(GTest REQUIRED)
+# OpenBLAS (Debian's OpenMP build): sgemm kernels picked for the CPU at run time (AVX2,
+# AVX-512) without -march=native, and safe to call from inside OpenMP parallel regions.
+pkg_check_modules(OPENBLAS REQUIRED IMPORTED_TARGET openblas)
 
 configure_file(lib/util/version.h.in ${CMAKE_BINARY_DIR}/generated/util/version.h @ONLY)
 
@@ -47,7 +50,8 @@ target_include_directories(translucent PUBLIC lib ${CMAKE_BINARY_DIR}/generated 
 target_compile_definitions(translucent PUBLIC ${HDF5_DEFINITIONS})
 target_link_libraries(translucent PUBLIC
   ${HDF5_C_LIBRARIES} OpenEXR::OpenEXR ${OpenCV_LIBS} Eigen3::Eigen
-  nlohmann_json::nlohmann_json CLI11::CLI11 OpenSSL::Crypto OpenMP::OpenMP_CXX Ceres::ceres)
+  nlohmann_json::nlohmann_json CLI11::CLI11 OpenSSL::Crypto OpenMP::OpenMP_CXX Ceres::ceres
+  PkgConfig::OPENBLAS)
 # Aravis and xcb headers stay inside lib/acquire's .cpp files.
 target_link_libraries(translucent PRIVATE PkgConfig::ARAVIS PkgConfig::XCB)
 

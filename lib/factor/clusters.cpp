@@ -10,7 +10,7 @@ namespace tl::factor {
 namespace {
 
 constexpr const char* kSchema = "clusters/1";
-constexpr std::size_t kBlockBytes = 32u << 20;  // responses read per block
+constexpr std::size_t kBlockBytes = 8u << 20;  // responses read per block: nmf may stream
 
 std::string grid_string(int w, int h) {
   return std::to_string(w) + "x" + std::to_string(h);

@@ -3,6 +3,7 @@
 #include <string>
 
 #include "factor/model.h"
+#include "factor/nmf_model.h"
 #include "factor/responses_model.h"
 #include "io/h5.h"
 #include "util/error.h"
@@ -20,9 +21,11 @@ std::unique_ptr<Model> load_model(const std::filesystem::path& path) {
     schema = file.get_string("schema");
   }
   if (schema == "responses/1") return std::make_unique<ResponsesModel>(path);
+  if (schema == "model-nmf/1") return load_nmf_model(path);
   if (schema.rfind("model-", 0) == 0)
-    throw Error(name + " is a " + schema + " file; this build reads responses/1 models only",
-                "use a translucent build that includes the tool which wrote it");
+    throw Error(
+        name + " is a " + schema + " file; this build reads responses/1 and model-nmf/1 models",
+        "use a translucent build that includes the tool which wrote it");
   throw Error(name + " is a " + schema + " file, not a model", models);
 }
 

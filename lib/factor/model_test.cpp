@@ -106,11 +106,19 @@ TEST(Model, RowsRethrowsTheFirstFailingPoint) {
 
 TEST_F(ModelTest, LoadModelNamesTheKindItCannotRead) {
   {
+    h5::File f = h5::File::create(dir_ / "svdga.h5");
+    f.set("schema", "model-svdga/1");
+  }
+  EXPECT_THAT(error_message([&] { load_model(dir_ / "svdga.h5"); }),
+              HasSubstr("svdga.h5' is a model-svdga/1 file; this build reads responses/1 and "
+                        "model-nmf/1 models"));
+  {
     h5::File f = h5::File::create(dir_ / "nmf.h5");
     f.set("schema", "model-nmf/1");
   }
-  EXPECT_THAT(error_message([&] { load_model(dir_ / "nmf.h5"); }),
-              HasSubstr("nmf.h5' is a model-nmf/1 file; this build reads responses/1 models"));
+  // model-nmf/1 goes to its reader, which names what the file lacks.
+  EXPECT_THAT(error_message([&] { load_model(dir_ / "nmf.h5"); }), HasSubstr("nmf.h5"));
+  EXPECT_THAT(error_message([&] { load_model(dir_ / "nmf.h5"); }), HasSubstr("width"));
   Clusters c;
   c.count = 1;
   c.width = c.height = 2;

@@ -1,6 +1,7 @@
 #include "responses/responses.h"
 
 #include <cmath>
+#include <limits>
 
 #include "util/error.h"
 
@@ -125,6 +126,14 @@ Reader::Reader(const fs::path& path) : path_(path), file_(h5::File::open(path)) 
 
 void Reader::read_rows(int y0, int n, std::span<float> out) const {
   file_.dataset("/responses").read_rows<float>(y0, n, out);
+  // One branch-free pass first (it vectorises; NaN fails both comparisons): nmf streams the
+  // file through here once per iteration, and the search below is 3x slower per element.
+  int bad = 0;
+  const float* v = out.data();
+#pragma omp simd reduction(| : bad)
+  for (std::size_t i = 0; i < out.size(); ++i)
+    bad |= !(v[i] >= 0.0f) | !(v[i] <= std::numeric_limits<float>::max());
+  if (!bad) return;
   for (std::size_t i = 0; i < out.size(); ++i) {
     if (std::isfinite(out[i]) && out[i] >= 0) continue;
     const std::size_t per_point = info_.window() * 3;
