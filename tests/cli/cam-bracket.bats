@@ -170,9 +170,11 @@ assert m['stats']['frames'] == 4 and m['stats']['retries'] > 0, m['stats']"
   start_camera
   aravis_bracket -o first.h5 -q
   cp first.h5 first.copy
-  aravis_bracket --longest 2 -o second.h5 &
+  # The fake camera ignores exposure times, so a bracket is over in a fraction of a second;
+  # a long settle keeps this one in progress (camera open, nothing captured) when it is killed.
+  aravis_bracket --settle 6 -o second.h5 &
   pid=$!
-  sleep 1.5
+  sleep 3
   kill -9 "$camera_pid"
   run wait "$pid"
   assert_failure
