@@ -183,6 +183,22 @@ cv::Point2d apply(const cv::Matx33d& h, cv::Point2d p) {
   return {(h(0, 0) * p.x + h(0, 1) * p.y + h(0, 2)) / w, (h(1, 0) * p.x + h(1, 1) * p.y + h(1, 2)) / w};
 }
 
+MappingError compare_mappings(const cv::Matx33d& fitted, const cv::Matx33d& truth, Rect roi, int steps) {
+  MappingError e;
+  double sum = 0;
+  for (int j = 0; j <= steps; ++j)
+    for (int i = 0; i <= steps; ++i) {
+      const cv::Point2d p(roi.x + (roi.w - 1) * double(i) / steps, roi.y + (roi.h - 1) * double(j) / steps);
+      const cv::Point2d d = apply(fitted, p) - apply(truth, p);
+      const double d2 = d.dot(d);
+      sum += d2;
+      e.max_px = std::max(e.max_px, std::sqrt(d2));
+      ++e.points;
+    }
+  e.rms_px = std::sqrt(sum / e.points);
+  return e;
+}
+
 PatternMatch match_dots(const acquire::Pattern& pattern, const cv::Mat& image, const MatchOptions& opt) {
   if (pattern.kind != acquire::PatternKind::kDots)
     throw Error("pattern " + quote(pattern.id) + " is not a dots pattern",

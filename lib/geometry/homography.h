@@ -86,6 +86,15 @@ HomographyFit fit_homography(const std::vector<PatternMatch>& matches, const Fit
 // Maps a point through a homography.
 cv::Point2d apply(const cv::Matx33d& h, cv::Point2d p);
 
+// How far two projector -> camera mappings disagree: the distance in camera pixels between
+// their images of a (steps + 1) x (steps + 1) grid of points spanning `roi` (corners included).
+struct MappingError {
+  double rms_px = 0, max_px = 0;
+  int points = 0;
+};
+MappingError compare_mappings(const cv::Matx33d& fitted, const cv::Matx33d& truth, Rect roi,
+                              int steps = 16);
+
 // A homography file (homography/1, docs/formats.md) as later tools read it.
 struct Calibration {
   cv::Matx33d h = cv::Matx33d::eye();      // projector -> camera

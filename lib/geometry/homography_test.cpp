@@ -80,21 +80,6 @@ cv::Mat grabbed_rgb(sim::VirtualRig& rig, int n) {
   return rgb;
 }
 
-// RMS distance in camera pixels between the fitted and the true mapping of a grid of points
-// over the ROI.
-double grid_error(const cv::Matx33d& fitted, const cv::Matx33d& truth, Rect roi) {
-  double sum = 0;
-  int n = 0;
-  for (int j = 0; j <= 16; ++j)
-    for (int i = 0; i <= 16; ++i) {
-      const cv::Point2d p(roi.x + (roi.w - 1) * i / 16.0, roi.y + (roi.h - 1) * j / 16.0);
-      const cv::Point2d a = apply(fitted, p), b = apply(truth, p);
-      sum += (a.x - b.x) * (a.x - b.x) + (a.y - b.y) * (a.y - b.y);
-      ++n;
-    }
-  return std::sqrt(sum / n);
-}
-
 HomographyFit fit_on(const sim::RigOptions& rig_opt, bool noisy, int seed = 7) {
   const acquire::PatternSet set = patterns_for(rig_opt);
   sim::VirtualRig rig(rig_opt, std::uint64_t(seed));
@@ -111,7 +96,8 @@ HomographyFit fit_on(const sim::RigOptions& rig_opt, bool noisy, int seed = 7) {
 
 void expect_accurate(const sim::RigOptions& rig, bool noisy, const char* name) {
   const HomographyFit fit = fit_on(rig, noisy);
-  const double err = grid_error(fit.h, rig.homography(), rig.geometry.effective_roi(rig.projector.resolution));
+  const double err =
+      compare_mappings(fit.h, rig.homography(), rig.geometry.effective_roi(rig.projector.resolution)).rms_px;
   std::printf("[ homography ] %s %s: grid RMS error %.4f px, residual RMS %.4f max %.4f, %d/%d inliers\n",
               name, noisy ? "noisy" : "noise-free", err, fit.rms_px, fit.max_px, fit.inliers, fit.total);
   EXPECT_LT(err, 0.1) << name;
@@ -119,6 +105,18 @@ void expect_accurate(const sim::RigOptions& rig, bool noisy, const char* name) {
   EXPECT_GE(fit.inliers, fit.total * 9 / 10);
   const cv::Matx33d id = fit.h * fit.h_inv;
   EXPECT_NEAR(id(0, 0) / id(2, 2), 1, 1e-9);
+}
+
+TEST(Homography, CompareMappingsMeasuresTheGridDisplacement) {
+  const cv::Matx33d shifted(1, 0, 0.3, 0, 1, -0.4, 0, 0, 1);
+  const MappingError e = compare_mappings(shifted, cv::Matx33d::eye(), Rect{10, 20, 50, 40});
+  EXPECT_EQ(e.points, 17 * 17);
+  EXPECT_NEAR(e.rms_px, 0.5, 1e-12);
+  EXPECT_NEAR(e.max_px, 0.5, 1e-12);
+  const cv::Matx33d scaled(1.01, 0, 0, 0, 1.01, 0, 0, 0, 1);
+  const MappingError s = compare_mappings(scaled, cv::Matx33d::eye(), Rect{0, 0, 101, 101}, 4);
+  EXPECT_NEAR(s.max_px, 0.01 * std::sqrt(2.0) * 100, 1e-9);  // the far corner
+  EXPECT_EQ(compare_mappings(cv::Matx33d::eye(), cv::Matx33d::eye(), Rect{0, 0, 8, 8}).rms_px, 0);
 }
 
 TEST(Homography, SmallRigNoiseFree) { expect_accurate(small_rig(), false, "small"); }
@@ -149,7 +147,7 @@ TEST(Homography, MissingAndSpuriousDotsAreTolerated) {
     matches.push_back(match_dots(p, y));
   }
   const HomographyFit fit = fit_homography(matches);
-  EXPECT_LT(grid_error(fit.h, rig.homography(), Rect{0, 0, 256, 192}), 0.1);
+  EXPECT_LT(compare_mappings(fit.h, rig.homography(), Rect{0, 0, 256, 192}).rms_px, 0.1);
 }
 
 TEST(Homography, TooFewDotsIsAnError) {

@@ -57,6 +57,18 @@ dots_fixture() {
   validate h.json
   err=$(tl-rig-capture check-homography --rig "$RIG" h.json)
   at_most "$err" 0.1
+  # --truth-rig records the same comparison in the file's stats.
+  run homography-fit --patterns pat/patterns.json --images rgb -o t.json --truth-rig "$RIG" --quiet
+  assert_success
+  validate t.json
+  vs=$(/usr/bin/python3 -c "import json; print(json.load(open('t.json'))['stats']['truth']['rms_px'])")
+  at_most "$vs" 0.1
+  /usr/bin/python3 -c "import sys; sys.exit(0 if abs($vs - $err) <= 1e-6 + 0.01 * $err else 1)"
+  run homography-fit --patterns pat/patterns.json --images rgb -o t2.json \
+    --truth-rig "$TL_SOURCE_DIR/examples/rigs/default.json"
+  assert_failure 1
+  assert_output --partial "pass the rig file the captures were made with"
+  assert_not_exist t2.json
   # Named captures of two patterns work too, and the run is deterministic.
   run homography-fit --patterns pat/patterns.json -o h2.json --quiet dots-0=rgb/dots-0.exr dots-2=rgb/dots-2.exr
   assert_success

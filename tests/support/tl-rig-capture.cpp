@@ -60,15 +60,7 @@ double check_homography(const fs::path& rig_path, const fs::path& file) {
   const sim::RigOptions opt = sim::read_rig(rig_path);
   const geometry::Calibration c = geometry::read_calibration(file);
   const cv::Matx33d truth = opt.homography();
-  const Rect roi = opt.geometry.effective_roi(opt.projector.resolution);
-  double sum = 0;
-  for (int j = 0; j <= 16; ++j)
-    for (int i = 0; i <= 16; ++i) {
-      const cv::Point2d p(roi.x + (roi.w - 1) * i / 16.0, roi.y + (roi.h - 1) * j / 16.0);
-      const cv::Point2d a = geometry::apply(c.h, p), b = geometry::apply(truth, p);
-      sum += (a.x - b.x) * (a.x - b.x) + (a.y - b.y) * (a.y - b.y);
-    }
-  return std::sqrt(sum / 289);
+  return geometry::compare_mappings(c.h, truth, opt.geometry.effective_roi(opt.projector.resolution)).rms_px;
 }
 
 }  // namespace

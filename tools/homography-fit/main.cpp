@@ -10,6 +10,7 @@
 #include "geometry/homography.h"
 #include "io/exr.h"
 #include "io/manifest.h"
+#include "sim/rig.h"
 #include "util/error.h"
 
 namespace fs = std::filesystem;
@@ -21,7 +22,9 @@ const char* kExamples =
     "  homography-fit --patterns patterns/patterns.json --images rgb -o calib/homography.json\n"
     "      every dots-* pattern's capture from rgb/<id>.exr\n"
     "  homography-fit --patterns patterns/patterns.json dots-0=a.exr dots-2=b.exr -o h.json\n"
-    "      named captures of some of the dot patterns\n";
+    "      named captures of some of the dot patterns\n"
+    "  homography-fit --patterns p/patterns.json --images rgb --truth-rig rig.json -o h.json\n"
+    "      on a virtual rig: also the error against the rig's true homography over the ROI\n";
 
 // The captures to use: ID=FILE arguments, or every dots pattern's <dir>/<id>.exr.
 std::map<std::string, fs::path> captures(const acquire::PatternSet& set,
@@ -54,7 +57,7 @@ int main(int argc, char** argv) {
                  "Fit the projector -> camera homography to captures of the dot calibration "
                  "patterns on the white cover.",
                  kExamples);
-  fs::path patterns_path, images_dir;
+  fs::path patterns_path, images_dir, truth_rig;
   std::vector<std::string> args;
   geometry::FitOptions fit_opt;
   geometry::MatchOptions match_opt;
@@ -66,6 +69,9 @@ int main(int argc, char** argv) {
   tool.option("--huber-px", fit_opt.huber_px, "Huber loss scale of the refinement, camera pixels");
   tool.option("--min-points", fit_opt.min_points, "Fewest matched dots accepted", 4, 1 << 20);
   tool.option("--gate", match_opt.gate, "Matching gate, fraction of the dot spacing");
+  tool.option("--truth-rig", truth_rig,
+              "Virtual rig file whose true homography the fit is compared with over the ROI "
+              "(stats.truth)");
 
   return tool.run(argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
@@ -110,6 +116,18 @@ int main(int argc, char** argv) {
     }
     m.stats() = {{"rms_px", fit.rms_px}, {"max_px", fit.max_px}, {"inliers", fit.inliers},
                  {"total", fit.total}, {"ceres_iterations", fit.ceres_iterations}, {"patterns", per}};
+    if (!truth_rig.empty()) {
+      const sim::RigOptions rig = sim::read_rig(truth_rig);
+      if (rig.projector.resolution != set.projector || rig.camera.resolution != camera)
+        throw Error("rig " + quote(truth_rig.string()) + " has a " + to_string(rig.projector.resolution) +
+                        " projector and a " + to_string(rig.camera.resolution) + " camera, the captures " +
+                        to_string(set.projector) + " and " + to_string(camera),
+                    "pass the rig file the captures were made with");
+      m.add_input(truth_rig);
+      const geometry::MappingError e =
+          geometry::compare_mappings(fit.h, rig.homography(), set.roi);
+      m.stats()["truth"] = {{"rms_px", e.rms_px}, {"max_px", e.max_px}, {"points", e.points}};
+    }
     m.timing()["seconds"] =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     m.write(out);

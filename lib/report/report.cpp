@@ -1,0 +1,194 @@
+#include "report/report.h"
+
+#include <cstdio>
+#include <sstream>
+
+#include "io/hash.h"
+#include "util/error.h"
+
+namespace tl::reports {
+
+namespace {
+
+// A manifest of one of `kinds` ("evaluation"), given as the manifest or as the data file
+// beside which it lives.
+io::Json manifest_of(const fs::path& path, const std::string& kind) {
+  const fs::path m = path.extension() == ".json" ? path : io::manifest_path(path);
+  return io::read_manifest(m, kind);
+}
+
+// The manifest of a model file: any "model-*" kind.
+io::Json model_manifest(const fs::path& model) {
+  const fs::path path = io::manifest_path(model);
+  if (!fs::exists(path))
+    throw Error("model " + quote(model.string()) + " has no manifest " + quote(path.string()),
+                "pass a model written by nmf or svd-ga, with its .json beside it");
+  const io::Json doc = io::Json::parse(io::read_file(path), nullptr, false);
+  const std::string schema =
+      doc.is_object() && doc.contains("schema") && doc["schema"].is_string() ? doc["schema"].get<std::string>() : "";
+  if (schema.rfind("model-", 0) != 0)
+    throw Error(quote(path.string()) + " is not the manifest of a model (schema " +
+                    (schema.empty() ? std::string("missing") : quote(schema)) + ")",
+                "pass a model-*.h5 file written by nmf or svd-ga");
+  return doc;
+}
+
+const io::Json& field(const io::Json& doc, const char* key, const fs::path& source) {
+  if (!doc.is_object() || !doc.contains(key))
+    throw Error(quote(source.string()) + " has no '" + std::string(key) + "' field",
+                "re-run the tool that wrote it with this build");
+  return doc[key];
+}
+
+// The evaluation's stats, after checking it scored this very model file.
+io::Json evaluation_stats(const fs::path& eval, const fs::path& model, const std::string& model_hash) {
+  const io::Json doc = manifest_of(eval, "evaluation");
+  const io::Json& inputs = field(doc, "inputs", eval);
+  if (!inputs.is_array() || inputs.empty() || !inputs[0].contains("hash"))
+    throw Error(quote(eval.string()) + " does not name the model it scored", "re-run sss-eval");
+  if (inputs[0]["hash"] != model_hash)
+    throw Error("evaluation " + quote(eval.string()) + " scored another version of " +
+                    quote(model.string()) + " than the one given",
+                "re-run sss-eval on the current model");
+  io::Json s = field(doc, "stats", eval);
+  s["grid"] = field(doc, "grid", eval);
+  s["kernel_size"] = field(doc, "kernel_size", eval);
+  s["method"] = field(doc, "method", eval);
+  return s;
+}
+
+io::Json errors(const io::Json& stats) {
+  const io::Json& r = stats.at("relative_error");
+  return {{"min", r.at("min")}, {"avg", r.at("avg")}, {"max", r.at("max")}};
+}
+
+io::Json method_entry(const MethodInput& in) {
+  const io::Json model = model_manifest(in.model);
+  const std::string hash = io::hash_file(in.model);
+  const io::Json measured = evaluation_stats(in.evaluation, in.model, hash);
+  io::Json e;
+  e["name"] = in.name;
+  e["method"] = measured["method"];
+  e["model"] = in.model.string();
+  e["terms"] = model.contains("terms") ? model["terms"] : io::Json(nullptr);
+  e["clusters"] = model.contains("clusters") ? model["clusters"] : io::Json(nullptr);
+  e["resolution"] = measured["grid"];
+  e["kernel_size"] = measured["kernel_size"];
+  e["original_bytes"] = measured.at("original_bytes");
+  e["factored_bytes"] = measured.at("factored_bytes");
+  e["ratio"] = measured.at("ratio");
+  e["ratio_text"] = measured.at("ratio_text");
+  e["rel_error"] = errors(measured);
+  e["rmse"] = measured.at("rmse");
+  e["psnr_db"] = measured.at("psnr_db");
+  if (!in.evaluation_truth.empty()) {
+    const io::Json truth = evaluation_stats(in.evaluation_truth, in.model, hash);
+    if (truth["grid"] != measured["grid"] || truth["kernel_size"] != measured["kernel_size"])
+      throw Error(quote(in.evaluation.string()) + " and " + quote(in.evaluation_truth.string()) +
+                      " score different grids",
+                  "evaluate the model against the responses it was fitted to and their truth");
+    e["rel_error_vs_truth"] = errors(truth);
+    e["rmse_vs_truth"] = truth.at("rmse");
+  } else {
+    e["rel_error_vs_truth"] = nullptr;
+    e["rmse_vs_truth"] = nullptr;
+  }
+  const io::Json timing = model.contains("timing") ? model["timing"] : io::Json::object();
+  e["seconds"] = timing.contains("seconds") ? timing["seconds"] : io::Json(nullptr);
+  return e;
+}
+
+io::Json acquisition(const ReportInputs& in) {
+  io::Json a = {{"homography_rms_px", nullptr},
+                {"homography_max_px", nullptr},
+                {"homography_fit_rms_px", nullptr},
+                {"responses_vs_truth", nullptr}};
+  if (!in.homography.empty()) {
+    const io::Json h = io::read_manifest(in.homography, "homography");
+    const io::Json& stats = field(h, "stats", in.homography);
+    a["homography_fit_rms_px"] = field(stats, "rms_px", in.homography);
+    if (stats.contains("truth")) {
+      a["homography_rms_px"] = stats["truth"].at("rms_px");
+      a["homography_max_px"] = stats["truth"].at("max_px");
+    }
+  }
+  if (!in.responses.empty()) {
+    const io::Json r = manifest_of(in.responses, "responses");
+    const io::Json& stats = field(r, "stats", in.responses);
+    if (stats.contains("truth")) {
+      const io::Json& t = stats["truth"];
+      a["responses_vs_truth"] = {{"median", t.at("median")}, {"p95", t.at("p95")}, {"mean", t.at("mean")},
+                                 {"points", t.at("points")}};
+    }
+  }
+  return a;
+}
+
+std::string num(const io::Json& v, const char* format) {
+  if (v.is_null()) return "n/a";
+  char buf[64];
+  std::snprintf(buf, sizeof buf, format, v.get<double>());
+  return buf;
+}
+
+}  // namespace
+
+io::Json build_report(const ReportInputs& in) {
+  io::Json out;
+  out["acquisition"] = acquisition(in);
+  out["methods"] = io::Json::array();
+  for (const auto& m : in.methods) {
+    io::Json e;
+    try {
+      e = method_entry(m);
+    } catch (const io::Json::exception& ex) {
+      throw Error("the manifests of method " + quote(m.name) + " lack a field: " + ex.what(),
+                  "re-run its model and sss-eval with this build");
+    }
+    if (!out["methods"].empty() && (out["methods"][0]["resolution"] != e["resolution"] ||
+                                    out["methods"][0]["kernel_size"] != e["kernel_size"]))
+      throw Error("method " + quote(m.name) + " covers another grid than " +
+                      quote(out["methods"][0]["name"].get<std::string>()),
+                  "report on models of one set of responses");
+    out["methods"].push_back(std::move(e));
+  }
+  return out;
+}
+
+std::string report_markdown(const io::Json& report) {
+  std::ostringstream s;
+  const io::Json& a = report.at("acquisition");
+  s << "# translucent report\n\n## Acquisition\n\n";
+  s << "- homography vs the rig's true homography: RMS " << num(a["homography_rms_px"], "%.4f")
+    << " px, max " << num(a["homography_max_px"], "%.4f") << " px (fit residual RMS "
+    << num(a["homography_fit_rms_px"], "%.4f") << " px)\n";
+  const io::Json& r = a["responses_vs_truth"];
+  s << "- measured responses vs ground truth, per-response relative error: ";
+  if (r.is_null())
+    s << "n/a (no ground truth)\n";
+  else
+    s << "median " << num(r["median"], "%.4f") << ", p95 " << num(r["p95"], "%.4f") << ", mean "
+      << num(r["mean"], "%.4f") << " over " << r["points"].get<long long>() << " points\n";
+  s << "\n## Factorisations\n\n"
+    << "| name | terms | clusters | grid | K | factored / original | ratio | rel. error vs measured "
+       "min / avg / max | vs truth min / avg / max | RMSE | seconds |\n"
+    << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+  for (const auto& m : report.at("methods")) {
+    const auto triple = [](const io::Json& e) {
+      return e.is_null() ? std::string("n/a")
+                         : num(e["min"], "%.4f") + " / " + num(e["avg"], "%.4f") + " / " +
+                               num(e["max"], "%.4f");
+    };
+    s << "| " << m["name"].get<std::string>() << " | "
+      << (m["terms"].is_null() ? "" : m["terms"].dump()) << " | "
+      << (m["clusters"].is_null() ? "" : m["clusters"].dump()) << " | " << m["resolution"][0].dump() << "x"
+      << m["resolution"][1].dump() << " | " << m["kernel_size"].dump() << " | "
+      << m["factored_bytes"].dump() << " / " << m["original_bytes"].dump() << " B | "
+      << m["ratio_text"].get<std::string>() << " | " << triple(m["rel_error"]) << " | "
+      << triple(m["rel_error_vs_truth"]) << " | " << num(m["rmse"], "%.6f") << " | "
+      << num(m["seconds"], "%.1f") << " |\n";
+  }
+  return s.str();
+}
+
+}  // namespace tl::reports

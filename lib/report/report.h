@@ -1,0 +1,48 @@
+#pragma once
+// The end-of-chain report (report/1, docs/formats.md): how good an acquisition and its
+// factorisations are, gathered from the manifests the tools wrote, so it never recomputes
+// a figure a tool already measured.
+//
+//   acquisition  homography error against the rig's true homography (homography-fit
+//                --truth-rig) and the measured responses against ground truth
+//                (extract-responses --truth): what the virtual rig checks; null fields on a
+//                real rig, where no truth exists.
+//   methods      one entry per factorisation: its size and errors, against the measured
+//                responses and against ground truth (two sss-eval runs of the same model).
+//
+// Every evaluation names, with a content hash, the model it scored; a report refuses an
+// evaluation of another version of the model file than the one given, so a stale figure
+// cannot slip into it after a re-run.
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "io/manifest.h"
+
+namespace tl::reports {
+
+namespace fs = std::filesystem;
+
+struct MethodInput {
+  std::string name;           // e.g. "nmf", "svd-ga ID3"
+  fs::path model;             // model-*.h5 (its manifest beside it)
+  fs::path evaluation;        // sss-eval against the measured responses: its manifest or map
+  fs::path evaluation_truth;  // the same against ground truth; empty when there is none
+};
+
+struct ReportInputs {
+  fs::path homography;  // homography.json; empty: no acquisition figures
+  fs::path responses;   // responses.h5 (its manifest beside it); empty: none
+  std::vector<MethodInput> methods;
+};
+
+// The report's kind-specific fields {"acquisition": ..., "methods": [...]}.
+// Throws tl::Error naming the file for a missing or malformed manifest, an evaluation of a
+// different model file (hash mismatch), or evaluations of differing grids.
+io::Json build_report(const ReportInputs& in);
+
+// A Markdown page of the same figures (acquisition list, methods table).
+std::string report_markdown(const io::Json& report);
+
+}  // namespace tl::reports

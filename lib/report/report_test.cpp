@@ -1,0 +1,148 @@
+#include "report/report.h"
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <functional>
+
+#include "io/atomic.h"
+#include "io/hash.h"
+#include "util/error.h"
+
+namespace tl::reports {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string error_message(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const tl::Error& e) {
+    return e.message();
+  }
+  ADD_FAILURE() << "expected a tl::Error";
+  return {};
+}
+
+class ReportTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("tl-report-" + std::to_string(::getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+
+  void write_json(const fs::path& path, const io::Json& doc) { io::write_file_atomic(path, doc.dump(2)); }
+
+  // A model file and its manifest, as nmf writes them.
+  fs::path model(const std::string& name, const std::string& bytes, int terms) {
+    const fs::path p = dir_ / name;
+    io::write_file_atomic(p, bytes);
+    write_json(io::manifest_path(p), {{"schema", "model-nmf/1"},
+                                      {"terms", terms},
+                                      {"clusters", 2},
+                                      {"timing", {{"seconds", 12.5}}}});
+    return p;
+  }
+
+  // An evaluation manifest of `model` with the given average relative error.
+  fs::path evaluation(const std::string& name, const fs::path& model, double avg, int w = 32) {
+    const fs::path p = dir_ / (name + ".exr.json");
+    write_json(p, {{"schema", "evaluation/1"},
+                   {"inputs", {{{"path", model.string()}, {"hash", io::hash_file(model)}}}},
+                   {"method", "nmf"},
+                   {"grid", {w, 32}},
+                   {"kernel_size", 15},
+                   {"stats",
+                    {{"relative_error", {{"min", avg / 2}, {"avg", avg}, {"max", avg * 3}}},
+                     {"rmse", avg / 10},
+                     {"psnr_db", 40.0},
+                     {"original_bytes", 2764800},
+                     {"factored_bytes", 55296},
+                     {"ratio", 0.02},
+                     {"ratio_text", "1/50"}}}});
+    return p;
+  }
+
+  fs::path dir_;
+};
+
+TEST_F(ReportTest, GathersAcquisitionAndMethodFigures) {
+  write_json(dir_ / "homography.json",
+             {{"schema", "homography/1"}, {"stats", {{"rms_px", 0.2}, {"truth", {{"rms_px", 0.004}, {"max_px", 0.01}}}}}});
+  io::write_file_atomic(dir_ / "responses.h5", "x");
+  write_json(dir_ / "responses.h5.json",
+             {{"schema", "responses/1"},
+              {"stats", {{"truth", {{"median", 0.021}, {"p95", 0.06}, {"mean", 0.03}, {"points", 1024}}}}}});
+  const fs::path m = model("model-nmf.h5", "model bytes", 16);
+  ReportInputs in{dir_ / "homography.json", dir_ / "responses.h5",
+                  {{"nmf", m, evaluation("measured", m, 0.03), evaluation("truth", m, 0.05)}}};
+  const io::Json r = build_report(in);
+  EXPECT_DOUBLE_EQ(r["acquisition"]["homography_rms_px"].get<double>(), 0.004);
+  EXPECT_DOUBLE_EQ(r["acquisition"]["homography_fit_rms_px"].get<double>(), 0.2);
+  EXPECT_DOUBLE_EQ(r["acquisition"]["responses_vs_truth"]["median"].get<double>(), 0.021);
+  EXPECT_DOUBLE_EQ(r["acquisition"]["responses_vs_truth"]["p95"].get<double>(), 0.06);
+  ASSERT_EQ(r["methods"].size(), 1u);
+  const io::Json& e = r["methods"][0];
+  EXPECT_EQ(e["name"], "nmf");
+  EXPECT_EQ(e["terms"], 16);
+  EXPECT_EQ(e["clusters"], 2);
+  EXPECT_EQ(e["resolution"], io::Json({32, 32}));
+  EXPECT_EQ(e["kernel_size"], 15);
+  EXPECT_DOUBLE_EQ(e["rel_error"]["avg"].get<double>(), 0.03);
+  EXPECT_DOUBLE_EQ(e["rel_error_vs_truth"]["max"].get<double>(), 0.15);
+  EXPECT_DOUBLE_EQ(e["seconds"].get<double>(), 12.5);
+  EXPECT_EQ(e["ratio_text"], "1/50");
+  const std::string md = report_markdown(r);
+  EXPECT_THAT(md, HasSubstr("RMS 0.0040 px"));
+  EXPECT_THAT(md, HasSubstr("median 0.0210, p95 0.0600"));
+  EXPECT_THAT(md, HasSubstr("| nmf | 16 | 2 | 32x32 | 15 |"));
+  EXPECT_THAT(md, HasSubstr("0.0250 / 0.0500 / 0.1500"));
+}
+
+TEST_F(ReportTest, WithoutTruthTheTruthFieldsAreNull) {
+  write_json(dir_ / "homography.json", {{"schema", "homography/1"}, {"stats", {{"rms_px", 0.2}}}});
+  const fs::path m = model("model-nmf.h5", "model bytes", 8);
+  const io::Json r = build_report({dir_ / "homography.json", {}, {{"nmf", m, evaluation("measured", m, 0.03), {}}}});
+  EXPECT_TRUE(r["acquisition"]["homography_rms_px"].is_null());
+  EXPECT_TRUE(r["acquisition"]["responses_vs_truth"].is_null());
+  EXPECT_TRUE(r["methods"][0]["rel_error_vs_truth"].is_null());
+  EXPECT_THAT(report_markdown(r), HasSubstr("n/a (no ground truth)"));
+}
+
+TEST_F(ReportTest, AnEvaluationOfAnotherVersionOfTheModelIsRefused) {
+  const fs::path m = model("model-nmf.h5", "model bytes", 8);
+  const fs::path eval = evaluation("measured", m, 0.03);
+  model("model-nmf.h5", "re-fitted model bytes", 8);
+  EXPECT_THAT(error_message([&] { build_report({{}, {}, {{"nmf", m, eval, {}}}}); }),
+              HasSubstr("scored another version of"));
+}
+
+TEST_F(ReportTest, MissingOrWrongManifestsAreClearErrors) {
+  const fs::path m = model("model-nmf.h5", "model bytes", 8);
+  const fs::path eval = evaluation("measured", m, 0.03);
+  io::write_file_atomic(dir_ / "bare.h5", "x");
+  EXPECT_THAT(error_message([&] { build_report({{}, {}, {{"nmf", dir_ / "bare.h5", eval, {}}}}); }),
+              HasSubstr("has no manifest"));
+  write_json(dir_ / "clusters.h5.json", {{"schema", "clusters/1"}});
+  io::write_file_atomic(dir_ / "clusters.h5", "x");
+  EXPECT_THAT(error_message([&] { build_report({{}, {}, {{"nmf", dir_ / "clusters.h5", eval, {}}}}); }),
+              HasSubstr("is not the manifest of a model"));
+  EXPECT_THAT(error_message([&] { build_report({{}, {}, {{"nmf", m, m, {}}}}); }), HasSubstr("evaluation"));
+  const fs::path other = evaluation("other", m, 0.03, 24);
+  EXPECT_THAT(error_message([&] { build_report({{}, {}, {{"nmf", m, eval, other}}}); }),
+              HasSubstr("score different grids"));
+  write_json(dir_ / "nostats.exr.json", {{"schema", "evaluation/1"},
+                                          {"inputs", {{{"path", m.string()}, {"hash", io::hash_file(m)}}}},
+                                          {"method", "nmf"}, {"grid", {32, 32}}, {"kernel_size", 15},
+                                          {"stats", io::Json::object()}});
+  EXPECT_THAT(error_message([&] { build_report({{}, {}, {{"nmf", m, dir_ / "nostats.exr.json", {}}}}); }),
+              HasSubstr("lack a field"));
+}
+
+}  // namespace
+}  // namespace tl::reports

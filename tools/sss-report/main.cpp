@@ -1,0 +1,93 @@
+// sss-report: the end-of-chain report (report/1): acquisition accuracy and every
+// factorisation's size and errors, gathered from the manifests of the tools that measured them.
+#include <chrono>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "cli/tool.h"
+#include "io/atomic.h"
+#include "io/manifest.h"
+#include "report/report.h"
+#include "util/error.h"
+
+namespace fs = std::filesystem;
+using namespace tl;
+
+namespace {
+
+const char* kExamples =
+    "  sss-report --homography calib/homography.json --responses responses.h5 \\\n"
+    "      --method nmf model-nmf.h5 eval/nmf.exr eval/nmf-truth.exr \\\n"
+    "      --method svd-ga model-svdga.h5 eval/svdga.exr eval/svdga-truth.exr \\\n"
+    "      -o report.json --markdown report.md\n"
+    "      a virtual-rig run: every figure, against the measurement and against ground truth\n"
+    "  sss-report --method nmf model-nmf.h5 eval/nmf.exr -o report.json\n"
+    "      a real capture: no truth, so the *_vs_truth fields are null\n";
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cli::Tool tool("sss-report",
+                 "Gather the figures of an acquisition and its factorisations (homography error, "
+                 "responses vs truth, per model: size, ratio, relative errors, RMSE, seconds) "
+                 "into report.json (report/1) and a Markdown page.",
+                 kExamples);
+  reports::ReportInputs in;
+  fs::path markdown;
+  std::vector<std::vector<std::string>> methods;
+  tool.describe_output("The report (report/1, its own manifest)", "report.json");
+  tool.option("--homography", in.homography,
+              "homography.json (fitted with --truth-rig on a virtual rig for the error vs truth)");
+  tool.option("--responses", in.responses,
+              "Measured responses.h5 (extracted with --truth on a virtual rig for the error vs truth)");
+  tool.app()
+      .add_option("--method", methods,
+                  "NAME MODEL EVAL [EVAL_TRUTH]: a factorisation, its sss-eval output against the "
+                  "measured responses and, optionally, against ground truth (repeatable)")
+      ->expected(3, 4)
+      ->type_name("NAME MODEL EVAL [EVAL_TRUTH]");
+  tool.option("--markdown", markdown, "Also write the report as Markdown to this file");
+
+  return tool.run(argc, argv, [&] {
+    const auto start = std::chrono::steady_clock::now();
+    if (in.homography.empty() && in.responses.empty() && methods.empty())
+      throw UsageError("nothing to report", "pass --homography, --responses or --method");
+    for (const auto& m : methods) {
+      if (m.size() < 3 || m.size() > 4)
+        throw UsageError("--method takes NAME MODEL EVAL [EVAL_TRUTH], got " + std::to_string(m.size()) +
+                             " values",
+                         "e.g. --method nmf model-nmf.h5 eval/nmf.exr eval/nmf-truth.exr");
+      in.methods.push_back({m[0], m[1], m[2], m.size() > 3 ? fs::path(m[3]) : fs::path()});
+    }
+    std::vector<fs::path> inputs;
+    for (const fs::path& p : {in.homography, in.responses})
+      if (!p.empty()) inputs.push_back(p);
+    for (const auto& m : in.methods) {
+      inputs.push_back(m.model);
+      inputs.push_back(m.evaluation);
+      if (!m.evaluation_truth.empty()) inputs.push_back(m.evaluation_truth);
+    }
+    for (const auto& p : inputs)
+      if (!fs::exists(p)) throw Error(quote(p.string()) + " does not exist", "run the step that writes it first");
+    const fs::path out = tool.standard().output;
+    io::check_output(out, tool.standard().overwrite);
+    if (!markdown.empty()) io::check_output(markdown, tool.standard().overwrite, {out});
+    for (const auto& p : inputs) {
+      io::check_not_input(out, {p});
+      if (!markdown.empty()) io::check_not_input(markdown, {p});
+    }
+
+    const io::Json body = reports::build_report(in);
+    if (!markdown.empty()) io::write_file_atomic(markdown, reports::report_markdown(body));
+    io::Manifest m = tool.manifest("report/1");
+    for (const auto& p : inputs) m.add_input(p);
+    if (!markdown.empty()) m.add_output(markdown);
+    for (auto& [k, v] : body.items()) m[k] = v;
+    m.stats() = {{"methods", body["methods"].size()}};
+    m.timing()["seconds"] =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    m.write(out);
+    tool.note(out.string() + ": " + std::to_string(body["methods"].size()) + " methods");
+  });
+}
