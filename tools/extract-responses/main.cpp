@@ -1,0 +1,201 @@
+// extract-responses: the measured Rd from the grid-pattern captures, rectified through the
+// homography into projector (sample) space and white balanced (Peers et al. 2006, section 4);
+// writes responses.h5 (responses/1) and its manifest.
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+
+#include "acquire/patterns.h"
+#include "cli/parse.h"
+#include "cli/tool.h"
+#include "geometry/homography.h"
+#include "io/exr.h"
+#include "io/manifest.h"
+#include "responses/extract.h"
+#include "responses/responses.h"
+#include "util/error.h"
+
+namespace fs = std::filesystem;
+using namespace tl;
+
+namespace {
+
+const char* kExamples =
+    "  extract-responses --patterns patterns/patterns.json --homography calib/homography.json \\\n"
+    "      --images rgb --white rgb/white.exr --reference 0.8 -o responses.h5\n"
+    "      every grid pattern's capture from rgb/<id>.exr, balanced so the white cover of\n"
+    "      albedo 0.8 reads 0.8\n"
+    "  extract-responses ... --gains 1.02,1,1.21 -K 15 --truth truth.h5 -o responses.h5\n"
+    "      gains given by hand; the manifest's stats compare the result with rig-sim truth\n";
+
+// "r,g,b" or one value for all three channels; each positive and finite.
+std::array<double, 3> parse_rgb(const std::string& text, const std::string& what) {
+  std::vector<double> v;
+  std::size_t start = 0;
+  while (true) {
+    const std::size_t comma = text.find(',', start);
+    v.push_back(cli::parse_double(text.substr(start, comma - start), what));
+    if (comma == std::string::npos) break;
+    start = comma + 1;
+  }
+  if (v.size() == 1) v = {v[0], v[0], v[0]};
+  if (v.size() != 3) throw UsageError(what + ": expected R,G,B or one value, got " + quote(text));
+  for (double x : v)
+    if (!(x > 0)) throw UsageError(what + ": values must be positive, got " + quote(text));
+  return {v[0], v[1], v[2]};
+}
+
+// The largest odd kernel a grid spacing allows: neighbouring lit points stay out of a window.
+int default_kernel(int spacing) { return spacing % 2 ? spacing : spacing - 1; }
+
+// Every grid pattern's capture, <dir>/<id>.exr, checked to exist before any work.
+std::vector<fs::path> grid_images(const acquire::PatternSet& set, const fs::path& dir) {
+  std::vector<fs::path> files, missing;
+  for (const auto& p : set.patterns)
+    if (p.kind == acquire::PatternKind::kGrid) {
+      files.push_back(dir / (p.id + ".exr"));
+      if (!fs::exists(files.back())) missing.push_back(files.back());
+    }
+  if (!missing.empty())
+    throw Error("the capture of grid pattern " + quote(missing.front().stem().string()) + ", " +
+                    quote(missing.front().string()) + ", does not exist" +
+                    (missing.size() > 1 ? " (" + std::to_string(missing.size()) + " captures missing)"
+                                        : std::string()),
+                "demosaic every grid pattern's HDR image into " + quote(dir.string()) +
+                    " as <pattern-id>.exr");
+  return files;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cli::Tool tool("extract-responses",
+                 "Extract the measured responses Rd(xi, xo) from the grid-pattern captures: "
+                 "each lit projector pixel's K x K window of exit pixels, resampled from the "
+                 "camera image through the homography, white balanced.",
+                 kExamples);
+  fs::path patterns_path, homography_path, images_dir = "rgb", white_path, truth_path;
+  std::string reference_text = "1", gains_text;
+  int memory_mb = 512;
+  responses::ExtractOptions opt;
+  tool.describe_output("Output responses.h5 (responses/1; a manifest is written beside it as .json)");
+  tool.option("--patterns", patterns_path, "The pattern set's patterns.json")->required();
+  tool.option("--homography", homography_path, "homography.json from homography-fit")->required();
+  tool.option("--images", images_dir, "Folder of the demosaiced captures, <pattern-id>.exr");
+  tool.option("-K,--kernel-size", opt.kernel_size,
+              "Kernel size K, odd, at most the grid spacing (0: the largest that fits)", 0, 4095);
+  tool.option("--supersample", opt.supersample, "Samples per exit pixel and axis (1: its centre)",
+              1, 16);
+  tool.option("--pixel-pitch", opt.pixel_pitch_mm, "Size of a projector pixel on the sample, mm");
+  tool.option("--memory-mb", memory_mb, "Budget for buffered output rows, MB", 1, 1 << 20);
+  auto* white = tool.option("--white", white_path,
+                            "The white pattern's capture on the white cover, processed as the "
+                            "grid captures: white balance maps it to --reference");
+  auto* reference = tool.option("--reference", reference_text,
+                                "Reference white R,G,B (or one value): the cover's albedo");
+  auto* gains = tool.option("--gains", gains_text, "White balance gains R,G,B given by hand");
+  tool.option("--truth", truth_path, "Ground-truth responses.h5 (rig-sim truth) to compare with");
+
+  return tool.run(argc, argv, [&] {
+    const auto start = std::chrono::steady_clock::now();
+    const fs::path out = tool.standard().output;
+    const fs::path params = tool.standard().params_file;
+    const std::initializer_list<fs::path> inputs = {patterns_path, homography_path, white_path,
+                                                    truth_path, params};
+    io::check_output(out, tool.standard().overwrite, inputs);
+    io::check_output(io::manifest_path(out), true, inputs);
+    if (white->count() && gains->count())
+      throw UsageError("--white and --gains both set the white balance", "pass one of them");
+    if (reference->count() && !white->count())
+      throw UsageError("--reference applies with --white only");
+    const std::array<double, 3> ref = parse_rgb(reference_text, "--reference");
+    if (gains->count()) opt.white_balance = parse_rgb(gains_text, "--gains");
+    opt.memory_budget = std::size_t(memory_mb) << 20;
+
+    const acquire::PatternSet set = acquire::pattern_set_from_json(
+        io::read_manifest(patterns_path, "patterns"), patterns_path.string());
+    const geometry::Calibration cal = geometry::read_calibration(homography_path);
+    if (opt.kernel_size == 0) opt.kernel_size = default_kernel(set.spacing);
+    if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
+    const std::vector<fs::path> images = grid_images(set, images_dir);
+
+    io::Manifest m = tool.manifest("responses/1");
+    m.add_input(patterns_path);
+    m.add_input(homography_path);
+    std::array<double, 3> white_mean{};
+    if (!white_path.empty()) {
+      white_mean = responses::mean_white(exr::read(white_path), cal, set.roi);
+      opt.white_balance = responses::white_balance_gains(white_mean, ref);
+      m.add_input(white_path);
+    }
+    // Read the truth before the long extraction: a wrong file fails early.
+    std::unique_ptr<responses::Reader> truth;
+    if (!truth_path.empty()) truth = std::make_unique<responses::Reader>(truth_path);
+
+    const responses::Info info = responses::extract_info(set, opt);
+    responses::Writer writer(out, info);
+    const responses::ExtractStats st = responses::extract_responses(
+        set, cal, [&](const acquire::Pattern& p) { return exr::read(images_dir / (p.id + ".exr")); },
+        writer, opt, tool.progress());
+    writer.commit();
+
+    for (const auto& f : images) m.add_input(f);
+    if (truth) m.add_input(truth_path);
+    if (!params.empty()) m.add_input(params);
+    m.add_output(out, {std::size_t(info.height), std::size_t(info.width), std::size_t(info.kernel_size),
+                       std::size_t(info.kernel_size), 3},
+                 "float32");
+    m["kernel_size"] = info.kernel_size;
+    m["grid"] = {info.width, info.height};
+    m["roi"] = {info.roi.x, info.roi.y, info.roi.w, info.roi.h};
+    m["pixel_pitch_mm"] = info.pixel_pitch_mm;
+    io::Json wb = {{"gains", opt.white_balance},
+                   {"source", white_path.empty() ? (gains->count() ? "gains" : "none") : "white"}};
+    if (!white_path.empty()) wb.update({{"white", white_mean}, {"reference", ref}});
+    m["white_balance"] = wb;
+
+    const responses::Reader check(out);
+    const auto energy = check.energy();
+    const auto valid = check.valid();
+    double emin = 0, emax = 0, esum = 0;
+    long n = 0;
+    for (std::size_t i = 0; i < valid.size(); ++i) {
+      if (!valid[i]) continue;
+      for (int c = 0; c < 3; ++c) {
+        const double e = energy[i * 3 + c];
+        emin = n ? std::min(emin, e) : e;
+        emax = n ? std::max(emax, e) : e;
+        esum += e;
+        ++n;
+      }
+    }
+    m.stats() = {{"points", st.points},
+                 {"valid", st.valid},
+                 {"bytes", info.bytes()},
+                 {"images_read", st.images_read},
+                 {"chunks", st.chunks},
+                 {"energy_min", emin},
+                 {"energy_mean", n ? esum / double(n) : 0.0},
+                 {"energy_max", emax}};
+    std::string line = out.string() + ": " + std::to_string(info.width) + "x" +
+                       std::to_string(info.height) + " responses (K=" +
+                       std::to_string(info.kernel_size) + "), " + std::to_string(st.valid) + " measured";
+    if (truth) {
+      const responses::Comparison c = responses::compare(check, *truth);
+      m.stats()["truth"] = {{"points", c.points},           {"median", c.median},
+                            {"p95", c.p95},                 {"mean", c.mean},
+                            {"energy_median", c.energy_median}, {"energy_p95", c.energy_p95}};
+      char buf[160];
+      std::snprintf(buf, sizeof buf, "; relative error vs truth: median %.4f, p95 %.4f, mean %.4f",
+                    c.median, c.p95, c.mean);
+      line += buf;
+    }
+    m.timing()["seconds"] =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    m.write(io::manifest_path(out));
+    tool.note(line);
+  });
+}
