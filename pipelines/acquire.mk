@@ -1,0 +1,67 @@
+# acquire.mk: from a rig file and pattern parameters to responses.h5 (Peers et al. 2006,
+# section 4). The calibration (pipelines/calibrate.mk, included) with the white cover, then,
+# with the sample in place:
+#
+#   cam-bracket       -> $(OUT)/raw/black-N.h5     $(BLACK_CAPTURES) captures of the black pattern
+#   black-level       -> $(OUT)/calib/black.h5
+#   cam-bracket       -> $(OUT)/raw/grid-X-Y.h5    one bracket per grid pattern
+#   hdr-merge         -> $(OUT)/hdr/grid-X-Y.exr   black-subtracted, flat-fielded
+#   demosaic          -> $(OUT)/rgb/grid-X-Y.exr
+#   extract-responses -> $(OUT)/responses.h5       white balanced by the white cover's capture
+#
+#   make -f pipelines/acquire.mk RIG=lab.json PROJECTOR=1024x768 ROI=256,128,512,512 -j4
+#   make -f pipelines/acquire.mk RIG=examples/rigs/small.json PROJECTOR=256x192 \
+#       ROI=96,64,32,32 SPACING=7 KERNEL=7 TRUTH=truth.h5    (the virtual rig)
+#
+# After a recalibration (a new calib/homography.json) only extract-responses runs again; a
+# re-run with nothing changed runs nothing.
+
+include $(dir $(lastword $(MAKEFILE_LIST)))calibrate.mk
+.DEFAULT_GOAL := responses
+
+# Responses (extract-responses). KERNEL 0: the largest odd size the spacing allows.
+KERNEL ?= 0
+SUPERSAMPLE ?= 3
+PIXEL_PITCH ?= 0.1
+# The white cover's albedo (R,G,B or one value): white balance maps its capture to it.
+ALBEDO ?= 0.8
+MEMORY_MB ?= 512
+# Ground-truth responses.h5 of the same grid and K to compare with (the manifest's stats.truth).
+COMPARE ?=
+
+extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixel-pitch": $(PIXEL_PITCH), "reference": "$(ALBEDO)", "memory-mb": $(MEMORY_MB)}
+$(call keep-params,extract)
+
+.PHONY: responses
+responses: $(OUT)/responses.h5
+
+BLACK_RAW := $(foreach n,$(shell seq 1 $(BLACK_CAPTURES)),$(OUT)/raw/black-$(n).h5)
+GRID_RAW := $(foreach p,$(GRID_IDS),$(OUT)/raw/$(p).h5)
+GRID_RGB := $(foreach p,$(GRID_IDS),$(OUT)/rgb/$(p).exr)
+
+$(BLACK_RAW): $(OUT)/raw/black-%.h5: $(OUT)/patterns/black.png $(BRACKET_DEPS) $(TRUTH)
+	@mkdir -p $(@D)
+	$(BIN)/cam-bracket --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
+	  --pattern black --capture $* $(SAMPLE_SCENE) -o $@ --overwrite --quiet
+
+$(GRID_RAW): $(OUT)/raw/%.h5: $(OUT)/patterns/%.png $(BRACKET_DEPS) $(TRUTH)
+	@mkdir -p $(@D)
+	$(BIN)/cam-bracket --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
+	  --pattern $* $(SAMPLE_SCENE) -o $@ --overwrite --quiet
+
+# The sample's black level: the background light it scatters differs from the cover's.
+$(OUT)/calib/black.h5: $(BLACK_RAW) $(BIN)/black-level
+	@mkdir -p $(@D)
+	$(BIN)/black-level $(BLACK_RAW) -o $@ --overwrite --quiet
+
+$(foreach p,$(GRID_IDS),$(OUT)/hdr/$(p).exr): $(OUT)/hdr/%.exr: $(OUT)/raw/%.h5 \
+    $(OUT)/calib/black.h5 $(OUT)/calib/flat.exr $(PARAMS)/hdr.json $(BIN)/hdr-merge
+	@mkdir -p $(@D)
+	$(BIN)/hdr-merge --params $(PARAMS)/hdr.json $< --black $(OUT)/calib/black.h5 \
+	  --flat $(OUT)/calib/flat.exr -o $@ --overwrite --quiet
+
+$(OUT)/responses.h5: $(GRID_RGB) $(OUT)/rgb/white.exr $(OUT)/calib/homography.json $(PATTERNS) \
+    $(PARAMS)/extract.json $(BIN)/extract-responses $(COMPARE)
+	$(BIN)/extract-responses --params $(PARAMS)/extract.json --patterns $(PATTERNS) \
+	  --homography $(OUT)/calib/homography.json --images $(OUT)/rgb --white $(OUT)/rgb/white.exr \
+	  $(if $(COMPARE),--truth $(COMPARE)) -o $@ --overwrite --quiet

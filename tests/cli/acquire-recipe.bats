@@ -1,0 +1,120 @@
+#!/usr/bin/env bats
+# pipelines/acquire.mk (and calibrate.mk, which it includes) on the small virtual rig: the
+# whole chain from pattern parameters to responses.h5, checked against rig-sim truth; then
+# what make re-runs after a recalibration, a changed parameter, and nothing changed.
+
+load test_helper
+
+# A 15 x 15 checkerboard sample (K = 5) at projector (96, 64), spacing 5 (25 grid patterns),
+# 2 dot patterns, 2 black captures per scene, no settling. The recipe runs once for the file
+# (in run/); each test works on a copy that keeps the mtimes.
+recipe_args() {
+  recipe=(-f "$TL_SOURCE_DIR/pipelines/acquire.mk" BIN="$TL_BIN" OUT=out
+    RIG="$TL_SOURCE_DIR/examples/rigs/small.json" PROJECTOR=256x192 ROI=96,64,15,15
+    DOT_ROI=0,0,256,192 DOT_SPACING=24 DOT_SHIFTS=2 SPACING=5 KERNEL=5 BLACK_CAPTURES=2
+    SETTLE=0 TRUTH=truth.h5 COMPARE=truth.h5)
+}
+
+setup_file() {
+  # Run under `make test`, the outer make's flags and jobserver are not this recipe's.
+  unset MAKEFLAGS MFLAGS MAKELEVEL
+  mkdir -p "$BATS_FILE_TMPDIR/run" && cd "$BATS_FILE_TMPDIR/run" || return 1
+  jq '.grid = {"width": 15, "height": 15, "pixel_pitch_mm": 0.5} | .kernel_size = 5 | del(.presets)' \
+    "$TL_SOURCE_DIR/examples/materials/checker4.json" > material.json
+  rig-sim truth material.json --origin 96,64 -o truth.h5 --quiet
+  recipe_args
+  make "${recipe[@]}" -j2 > make.log 2>&1 || { cat make.log; return 1; }
+}
+
+setup() {
+  unset MAKEFLAGS MFLAGS MAKELEVEL
+  cd "$BATS_TEST_TMPDIR" || return 1
+  cp -a "$BATS_FILE_TMPDIR/run/." .
+  recipe_args
+}
+
+# mtimes: every file under out/ with its modification time, sorted.
+mtimes() {
+  find out -type f -printf '%p %T@\n' | sort
+}
+
+json() {
+  jq -r "$2" "$1"
+}
+
+at_most() {
+  /usr/bin/python3 -c "import sys; sys.exit(0 if float('$1') <= float('$2') else 1)"
+}
+
+# shift_homography FILE DX DY: a recalibration, H moved by (DX, DY) camera pixels (inverse too).
+shift_homography() {
+  /usr/bin/python3 - "$@" <<'PY'
+import json, sys
+path, dx, dy = sys.argv[1], float(sys.argv[2]), float(sys.argv[3])
+m = json.load(open(path))
+h, g = m["homography"], m["inverse"]
+m["homography"] = [[h[0][j] + dx * h[2][j] for j in range(3)],
+                   [h[1][j] + dy * h[2][j] for j in range(3)], h[2]]
+g = [[r[0], r[1], r[2] - dx * r[0] - dy * r[1]] for r in g]
+m["inverse"] = [[v / g[2][2] for v in r] for r in g]
+json.dump(m, open(path, "w"), indent=2)
+PY
+}
+
+@test "the recipe makes responses.h5 that matches truth; a re-run does nothing" {
+  assert_exist out/responses.h5
+  # Every step ran once: 25 grid, 2 dots, white and 2 x 2 black captures.
+  [[ $(grep -c "bin/cam-bracket" make.log) == 32 ]] || false
+  [[ $(grep -c "bin/extract-responses" make.log) == 1 ]] || false
+  validate out/responses.h5.json out/calib/homography.json out/calib/flat.exr.json \
+    out/calib/black.h5.json out/calib/black-cover.h5.json out/patterns/patterns.json
+  # One capture, merge and demosaic per grid pattern.
+  [[ $(ls out/raw/grid-*.h5 | wc -l) == 25 ]] || false
+  [[ $(ls out/rgb/grid-*.exr | wc -l) == 25 ]] || false
+  [[ $(json out/responses.h5.json '.grid | join(",")') == "15,15" ]] || false
+  [[ $(json out/responses.h5.json '.stats.valid') == 225 ]] || false
+  [[ $(json out/responses.h5.json '.white_balance.source') == white ]] || false
+  at_most "$(tl-rig-capture check-homography --rig "$TL_SOURCE_DIR/examples/rigs/small.json" \
+    out/calib/homography.json)" 0.1
+  # Today's accuracy (camera blur not yet deconvolved): energy within a few per cent, the
+  # per-response error ~45%. Bounds that catch a regression, not the 3% target.
+  at_most "$(json out/responses.h5.json '.stats.truth.energy_median')" 0.05
+  at_most "$(json out/responses.h5.json '.stats.truth.median')" 0.6
+
+  run make -q "${recipe[@]}"
+  assert_success
+  before=$(mtimes)
+  run make "${recipe[@]}"
+  assert_success
+  assert_output --partial "Nothing to be done"
+  refute_output --partial "bin/"
+  [[ $(mtimes) == "$before" ]] || false
+}
+
+@test "after a recalibration only extract-responses runs; a parameter re-runs its steps only" {
+  shift_homography out/calib/homography.json 0.4 -0.3
+  run make -n "${recipe[@]}"
+  assert_success
+  [[ $(grep -c "bin/" <<< "$output") == 1 ]] || false
+  assert_output --partial "bin/extract-responses"
+  before=$(mtimes | grep -v -e '^out/responses.h5' -e '^out/calib/homography.json')
+  old=$(sha256sum out/responses.h5)
+  run make "${recipe[@]}"
+  assert_success
+  [[ $(grep -c "bin/" <<< "$output") == 1 ]] || false
+  [[ $(mtimes | grep -v -e '^out/responses.h5' -e '^out/calib/homography.json') == "$before" ]] || false
+  [[ $(sha256sum out/responses.h5) != "$old" ]] || false
+  run make -q "${recipe[@]}"
+  assert_success
+
+  # A responses parameter changes only the responses; an HDR one every merge and what follows.
+  run make "${recipe[@]}" SUPERSAMPLE=2
+  assert_success
+  [[ $(grep -c "bin/" <<< "$output") == 1 ]] || false
+  [[ $(json out/responses.h5.json '.params.supersample') == 2 ]] || false
+  run make -n "${recipe[@]}" SUPERSAMPLE=2 CONFIDENCE=0.98
+  assert_success
+  [[ $(grep -c "bin/hdr-merge" <<< "$output") == 29 ]] || false
+  refute_output --partial "bin/cam-bracket"
+  refute_output --partial "bin/black-level"
+}
