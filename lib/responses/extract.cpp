@@ -98,7 +98,7 @@ std::array<double, 3> white_balance_gains(const std::array<double, 3>& white,
     if (!(white[c] > 0) || !std::isfinite(white[c]))
       throw Error("the white capture's mean in channel " + std::to_string(c) + " is " +
                       std::to_string(white[c]) + "; white balance needs it positive",
-                  "check the white capture, or give the gains with --white-balance");
+                  "check the white capture, or give the gains with --gains");
     g[c] = reference[c] / white[c];
   }
   return g;
