@@ -134,6 +134,9 @@ extract() {
   [[ $(json hand.h5.json '.white_balance.gains | map(tostring) | join(",")') == "2,3,4" ]] || false
   run sss-info hand.h5
   assert_output --partial "white_balance = [2,3,4]"
+  run extract --gains 1 -o progress.h5 --progress
+  assert_success
+  assert_output --partial "100%"
   /usr/bin/python3 - <<'PY'
 import json
 a = json.load(open("one.h5.json"))["stats"]
