@@ -18,7 +18,7 @@ packages=(
   libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libpng-dev
-  bats bats-support bats-assert bats-file
+  bats bats-support bats-assert bats-file jq
   python3 python3-jsonschema
 )
 
