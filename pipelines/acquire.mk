@@ -41,12 +41,12 @@ GRID_RGB := $(foreach p,$(GRID_IDS),$(OUT)/rgb/$(p).exr)
 
 $(BLACK_RAW): $(OUT)/raw/black-%.h5: $(OUT)/patterns/black.png $(BRACKET_DEPS) $(TRUTH)
 	@mkdir -p $(@D)
-	$(BIN)/cam-bracket --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
+	$(CAM_BRACKET) --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
 	  --pattern black --capture $* $(SAMPLE_SCENE) -o $@ --overwrite --quiet
 
 $(GRID_RAW): $(OUT)/raw/%.h5: $(OUT)/patterns/%.png $(BRACKET_DEPS) $(TRUTH)
 	@mkdir -p $(@D)
-	$(BIN)/cam-bracket --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
+	$(CAM_BRACKET) --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
 	  --pattern $* $(SAMPLE_SCENE) -o $@ --overwrite --quiet
 
 # The sample's black level: the background light it scatters differs from the cover's.

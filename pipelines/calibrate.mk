@@ -13,8 +13,9 @@
 #   make -f pipelines/calibrate.mk RIG=lab.json PROJECTOR=1024x768 ROI=256,128,512,512 -j4
 #
 # pipelines/acquire.mk includes this file and goes on to responses.h5. Every step is one file
-# (one pattern per file), so make -j runs captures' merges in parallel and a re-run redoes only
-# what changed: the tools keep byte-identical outputs and their mtimes (restat), and each
+# (one pattern per file), so make -j runs merges and demosaics in parallel (captures too on the
+# virtual rig; real hardware has one camera and projector, so its captures take turns through
+# a lock) and a re-run redoes only what changed: the tools keep byte-identical outputs and their mtimes (restat), and each
 # step's parameters live in $(OUT)/params/<step>.json, rewritten only when a value changes.
 # A new tool binary re-runs the steps that use it.
 #
@@ -80,9 +81,11 @@ demosaic_params = {"method": "$(DEMOSAIC)"}
 homography_params = {"ransac-px": $(RANSAC_PX)}
 $(foreach step,patterns bracket hdr demosaic homography,$(call keep-params,$(step)))
 
-# Which scene a capture sees: virtual-rig flags, none on hardware.
+# Which scene a capture sees: virtual-rig flags, none on hardware. Every virtual capture
+# simulates a rig of its own; real captures share the devices, so they hold a lock.
 COVER_SCENE := $(if $(TRUTH),--scene cover)
 SAMPLE_SCENE := $(if $(TRUTH),--scene sample --truth $(TRUTH))
+CAM_BRACKET := $(if $(TRUTH),,flock $(OUT)/.devices.lock) $(BIN)/cam-bracket
 
 # The pattern ids, known once proj-pattern has run: a generated include (make re-reads the
 # makefiles after making it). Written only when the list changes.
@@ -108,12 +111,12 @@ BRACKET_DEPS := $(RIG) $(PATTERNS) $(PARAMS)/bracket.json $(BIN)/cam-bracket
 
 $(BLACK_COVER_RAW): $(OUT)/raw/black-cover-%.h5: $(OUT)/patterns/black.png $(BRACKET_DEPS)
 	@mkdir -p $(@D)
-	$(BIN)/cam-bracket --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
+	$(CAM_BRACKET) --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
 	  --pattern black --capture $* $(COVER_SCENE) -o $@ --overwrite --quiet
 
 $(COVER_RAW): $(OUT)/raw/%.h5: $(OUT)/patterns/%.png $(BRACKET_DEPS)
 	@mkdir -p $(@D)
-	$(BIN)/cam-bracket --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
+	$(CAM_BRACKET) --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
 	  --pattern $* $(COVER_SCENE) -o $@ --overwrite --quiet
 
 # Black level: many captures of the black pattern, per pixel mean and variance.
