@@ -22,22 +22,13 @@
 # Real hardware: run this with the white cover on, then acquire.mk with the sample in place.
 # The virtual rig (TRUTH set): every capture says which scene it sees, no hands needed.
 
-SHELL := bash
-.SHELLFLAGS := -eu -o pipefail -c
-.DELETE_ON_ERROR:
-.SUFFIXES:
-MAKEFLAGS += --warn-undefined-variables --no-builtin-rules
+# Where everything goes (OUT), the tools (BIN), SEED and the parameter files: common.mk.
+include $(dir $(lastword $(MAKEFILE_LIST)))common.mk
 
-TL_ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))..)
-
-# The rig and where everything goes.
 RIG ?= $(TL_ROOT)/examples/rigs/default.json
-OUT ?= out/acquisition
-BIN ?= $(TL_ROOT)/build/bin
 # The virtual rig: the ground-truth responses.h5 of the sample (rig-sim truth). Empty: real
 # hardware, where someone swaps the white cover and the sample.
 TRUTH ?=
-SEED ?= 1
 
 # Patterns (proj-pattern). PROJECTOR must be the rig's projector resolution.
 PROJECTOR ?= 1024x768
@@ -61,18 +52,11 @@ MIN_FLAT ?= 0.05
 RANSAC_PX ?= 1
 DEMOSAIC ?= malvar
 
-PARAMS := $(OUT)/params
 PATTERNS := $(OUT)/patterns/patterns.json
 
 .DEFAULT_GOAL := calibrate
 .PHONY: calibrate
 calibrate: $(OUT)/calib/homography.json $(OUT)/calib/flat.exr $(OUT)/rgb/white.exr
-
-# Parameter files: $(call keep-params,STEP) writes $(PARAMS)/STEP.json from STEP_params when
-# (and only when) its text changed, while the makefile is read, so `make -q` stays exact and
-# a rule that lists the file re-runs exactly when one of its values changed.
-differ = $(subst x$1,,x$2)$(subst x$2,,x$1)
-keep-params = $(if $(call differ,$(file <$(PARAMS)/$1.json),$($1_params)),$(shell mkdir -p $(PARAMS))$(file >$(PARAMS)/$1.json,$($1_params)))
 
 patterns_params = {"projector": "$(PROJECTOR)", "roi": "$(ROI)", "dot-roi": "$(DOT_ROI)", "spacing": $(SPACING), "dot-radius": $(DOT_RADIUS), "dot-spacing": $(DOT_SPACING), "dot-shifts": $(DOT_SHIFTS), "seed": $(SEED)}
 bracket_params = {"shortest": $(SHORTEST), "longest": $(LONGEST), "count": $(EXPOSURES), "settle": $(SETTLE), "seed": $(SEED)}
@@ -144,4 +128,4 @@ $(OUT)/calib/homography.json: $(foreach p,$(DOTS_IDS),$(OUT)/rgb/$(p).exr) $(PAT
     $(PARAMS)/homography.json $(BIN)/homography-fit
 	@mkdir -p $(@D)
 	$(BIN)/homography-fit --params $(PARAMS)/homography.json --patterns $(PATTERNS) \
-	  --images $(OUT)/rgb -o $@ --overwrite --quiet
+	  --images $(OUT)/rgb $(if $(TRUTH),--truth-rig $(RIG)) -o $@ --overwrite --quiet

@@ -1,0 +1,26 @@
+# common.mk: what every recipe of pipelines/ shares: the shell, strict make, where the tools
+# are, and per-step parameter files. Included once however many recipes include it.
+ifndef TL_COMMON_MK
+TL_COMMON_MK := 1
+
+SHELL := bash
+.SHELLFLAGS := -eu -o pipefail -c
+.DELETE_ON_ERROR:
+.SUFFIXES:
+MAKEFLAGS += --warn-undefined-variables --no-builtin-rules
+
+TL_ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))..)
+BIN ?= $(TL_ROOT)/build/bin
+OUT ?= out/acquisition
+SEED ?= 1
+# --progress makes the long steps (captures, nmf, svd-ga) draw progress on stderr.
+PROGRESS ?=
+PARAMS := $(OUT)/params
+
+# Parameter files: $(call keep-params,STEP) writes $(PARAMS)/STEP.json from STEP_params when
+# (and only when) its text changed, while the makefile is read, so `make -q` stays exact and
+# a rule that lists the file re-runs exactly when one of its values changed.
+differ = $(subst x$1,,x$2)$(subst x$2,,x$1)
+keep-params = $(if $(call differ,$(file <$(PARAMS)/$1.json),$($1_params)),$(shell mkdir -p $(PARAMS))$(file >$(PARAMS)/$1.json,$($1_params)))
+
+endif

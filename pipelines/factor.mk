@@ -1,0 +1,67 @@
+# factor.mk: from responses.h5 to compact models, their textures and a report (Peers et al.
+# 2006 section 5; Kurt et al.):
+#
+#   cluster         -> $(FACTOR)/clusters.h5        basis materials and their kernels g_c
+#   nmf             -> $(FACTOR)/model-nmf.h5       Rd ~ (F H) .* G, weighted NMF
+#   sss-eval        -> $(FACTOR)/eval/<model>.exr   against the measured responses
+#                      $(FACTOR)/eval/<model>-truth.exr   and against ground truth (TRUTH set)
+#   sss-report      -> $(OUT)/report.json, $(OUT)/report.md
+#
+#   make -f pipelines/factor.mk RESPONSES=responses.h5 OUT=out/marble CLUSTERS=1 TERMS=16
+#
+# Included after acquire.mk (pipelines/sim.mk does so) it factors the responses that recipe
+# measures; each step's parameters live in $(PARAMS)/<step>.json, rewritten only when a value
+# changes, so a changed parameter re-runs exactly the steps it affects.
+
+include $(dir $(lastword $(MAKEFILE_LIST)))common.mk
+
+RESPONSES ?= $(OUT)/responses.h5
+FACTOR ?= $(OUT)/factor
+# Ground-truth responses.h5 (virtual rig): adds every figure against truth. Empty: none.
+TRUTH ?=
+# The homography.json of the acquisition, for the report (sim.mk sets it; empty: none).
+HOMOGRAPHY ?=
+
+# cluster: one cluster per basis material of the sample.
+CLUSTERS ?= 1
+CLUSTER_KERNEL ?= mean
+CLUSTER_EPS ?= 0.001
+# nmf
+TERMS ?= 16
+NMF_ITERATIONS ?= 100
+NMF_TOLERANCE ?= 0.0001
+NMF_EPS ?= 0.0001
+
+cluster_params = {"clusters": $(CLUSTERS), "kernel": "$(CLUSTER_KERNEL)", "eps": $(CLUSTER_EPS), "seed": $(SEED)}
+nmf_params = {"terms": $(TERMS), "iterations": $(NMF_ITERATIONS), "tolerance": $(NMF_TOLERANCE), "eps": $(NMF_EPS), "seed": $(SEED)}
+$(foreach step,cluster nmf,$(call keep-params,$(step)))
+
+MODELS := nmf
+model_file = $(FACTOR)/model-$1.h5
+
+.PHONY: factor report
+factor: $(foreach m,$(MODELS),$(call model_file,$(m)))
+report: $(OUT)/report.json
+
+$(FACTOR)/clusters.h5: $(RESPONSES) $(PARAMS)/cluster.json $(BIN)/cluster
+	@mkdir -p $(@D)
+	$(BIN)/cluster --params $(PARAMS)/cluster.json $< -o $@ --overwrite --quiet
+
+$(FACTOR)/model-nmf.h5: $(RESPONSES) $(FACTOR)/clusters.h5 $(PARAMS)/nmf.json $(BIN)/nmf
+	$(BIN)/nmf --params $(PARAMS)/nmf.json $< --clusters $(FACTOR)/clusters.h5 -o $@ --overwrite $(PROGRESS)
+
+$(FACTOR)/eval/%.exr: $(FACTOR)/model-%.h5 $(RESPONSES) $(BIN)/sss-eval
+	@mkdir -p $(@D)
+	$(BIN)/sss-eval $< $(RESPONSES) --name $* -o $@ --overwrite --quiet
+
+$(FACTOR)/eval/%-truth.exr: $(FACTOR)/model-%.h5 $(TRUTH) $(BIN)/sss-eval
+	@mkdir -p $(@D)
+	$(BIN)/sss-eval $< $(TRUTH) --name $* -o $@ --overwrite --quiet
+
+EVALS := $(foreach m,$(MODELS),$(FACTOR)/eval/$(m).exr $(if $(TRUTH),$(FACTOR)/eval/$(m)-truth.exr))
+report_method = --method $1 $(call model_file,$1) $(FACTOR)/eval/$1.exr $(if $(TRUTH),$(FACTOR)/eval/$1-truth.exr)
+
+$(OUT)/report.json: $(EVALS) $(HOMOGRAPHY) $(RESPONSES) $(BIN)/sss-report
+	$(BIN)/sss-report $(if $(HOMOGRAPHY),--homography $(HOMOGRAPHY)) --responses $(RESPONSES) \
+	  $(foreach m,$(MODELS),$(call report_method,$(m))) \
+	  -o $@ --markdown $(OUT)/report.md --overwrite --quiet
