@@ -1,7 +1,9 @@
 #include "sim/virtual_rig.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <vector>
 
 #include "responses/responses.h"
 #include "responses/transport.h"
@@ -81,6 +83,7 @@ VirtualRig::VirtualRig(const RigOptions& rig, std::uint64_t seed)
   const ProjectorOptions& proj = opt_.projector;
 
   const cv::Mat vp = proj.vignetting.image(proj.resolution);
+  vp_ = vp;
   base_light_.create(proj.resolution.h, proj.resolution.w, CV_32FC3);
   for (int y = 0; y < vp.rows; ++y)
     for (int x = 0; x < vp.cols; ++x) {
@@ -91,6 +94,8 @@ VirtualRig::VirtualRig(const RigOptions& rig, std::uint64_t seed)
     }
 
   const cv::Mat vc = cam.vignetting.image(cam.resolution);
+  vc_ = vc;
+  gain_.create(cam.resolution.h, cam.resolution.w, CV_32FC1);
   response_.create(cam.resolution.h, cam.resolution.w, CV_32FC1);
   channel_.create(cam.resolution.h, cam.resolution.w, CV_8UC1);
   const std::uint64_t gain_seed = serial_seed(cam.serial);
@@ -98,6 +103,7 @@ VirtualRig::VirtualRig(const RigOptions& rig, std::uint64_t seed)
     Rng rng(gain_seed, static_cast<std::uint64_t>(y));
     for (int x = 0; x < response_.cols; ++x) {
       const double gain = std::max(0.0, 1 + cam.gain_sigma * rng.normal());
+      gain_.at<float>(y, x) = static_cast<float>(gain);
       response_.at<float>(y, x) = static_cast<float>(cam.sensitivity * gain * vc.at<float>(y, x));
       channel_.at<std::uint8_t>(y, x) =
           static_cast<std::uint8_t>(acquire::cfa_channel(cam.cfa, x, y));
@@ -136,12 +142,14 @@ void VirtualRig::open_responses() {
                 "place the sample inside geometry.roi, or widen geometry.roi");
   sample_ = std::move(reader);
   sample_background_.release();
+  sample_signal_.release();
 }
 
 void VirtualRig::set_scene(SceneKind kind) {
   std::lock_guard lock(mutex_);
   if (kind == SceneKind::kSample && !sample_) open_responses();
-  if (kind != opt_.scene.kind) scene_valid_ = camera_valid_ = false;
+  if (kind != opt_.scene.kind)
+    scene_valid_ = camera_valid_ = signal_valid_ = background_valid_ = false;
   opt_.scene.kind = kind;
 }
 
@@ -160,7 +168,8 @@ void VirtualRig::set_responses(const fs::path& path) {
     opt_.scene.responses = old;
     throw;
   }
-  if (opt_.scene.kind == SceneKind::kSample) scene_valid_ = camera_valid_ = false;
+  if (opt_.scene.kind == SceneKind::kSample)
+    scene_valid_ = camera_valid_ = signal_valid_ = background_valid_ = false;
 }
 
 void VirtualRig::show(const cv::Mat& image) {
@@ -176,7 +185,7 @@ void VirtualRig::show(const cv::Mat& image) {
                     to_string(r) + ")");
   std::lock_guard lock(mutex_);
   image.convertTo(pattern_, CV_32F, image.type() == CV_8UC1 ? 1.0 / 255 : 1.0 / 65535);
-  scene_valid_ = camera_valid_ = false;
+  scene_valid_ = camera_valid_ = signal_valid_ = false;
 }
 
 void VirtualRig::set_exposure(double seconds) {
@@ -231,34 +240,84 @@ void VirtualRig::ensure_scene() const {
     if (sample_background_.empty())
       sample_background_ = responses::exitance(*sample_, base_light_ * b);
     if (cv::countNonZero(pattern_) == 0) {
+      sample_signal_ = cv::Mat::zeros(base_light_.size(), CV_32FC3);
       scene_radiance_ = sample_background_.clone();
     } else {
-      cv::Mat lit(base_light_.size(), CV_32FC3);
-      for (int y = 0; y < lit.rows; ++y) {
-        const cv::Vec3f* base = base_light_.ptr<cv::Vec3f>(y);
-        const float* f = pattern_.ptr<float>(y);
-        cv::Vec3f* out = lit.ptr<cv::Vec3f>(y);
-        for (int x = 0; x < lit.cols; ++x) out[x] = base[x] * ((1 - b) * f[x]);
-      }
-      scene_radiance_ = responses::exitance(*sample_, lit) + sample_background_;
+      sample_signal_ = responses::exitance(*sample_, lit_locked());
+      scene_radiance_ = sample_signal_ + sample_background_;
     }
   }
   scene_valid_ = true;
+}
+
+cv::Mat VirtualRig::lit_locked() const {
+  const float b = static_cast<float>(1 / opt_.projector.contrast);
+  cv::Mat lit(base_light_.size(), CV_32FC3);
+  for (int y = 0; y < lit.rows; ++y) {
+    const cv::Vec3f* base = base_light_.ptr<cv::Vec3f>(y);
+    const float* f = pattern_.ptr<float>(y);
+    cv::Vec3f* out = lit.ptr<cv::Vec3f>(y);
+    for (int x = 0; x < lit.cols; ++x) out[x] = base[x] * ((1 - b) * f[x]);
+  }
+  return lit;
+}
+
+cv::Mat VirtualRig::rate_of(const cv::Mat& camera_radiance) const {
+  cv::Mat rate(camera_radiance.size(), CV_32FC1);
+  for (int y = 0; y < rate.rows; ++y) {
+    const cv::Vec3f* e = camera_radiance.ptr<cv::Vec3f>(y);
+    const float* s = response_.ptr<float>(y);
+    const std::uint8_t* c = channel_.ptr<std::uint8_t>(y);
+    float* out = rate.ptr<float>(y);
+    for (int x = 0; x < rate.cols; ++x) out[x] = s[x] * e[x][c[x]];
+  }
+  return rate;
 }
 
 void VirtualRig::ensure_camera() const {
   if (camera_valid_) return;
   ensure_scene();
   camera_radiance_ = optics_.image(scene_radiance_);
-  rate_.create(camera_radiance_.size(), CV_32FC1);
-  for (int y = 0; y < rate_.rows; ++y) {
-    const cv::Vec3f* e = camera_radiance_.ptr<cv::Vec3f>(y);
-    const float* s = response_.ptr<float>(y);
-    const std::uint8_t* c = channel_.ptr<std::uint8_t>(y);
-    float* out = rate_.ptr<float>(y);
-    for (int x = 0; x < rate_.cols; ++x) out[x] = s[x] * e[x][c[x]];
-  }
+  rate_ = rate_of(camera_radiance_);
   camera_valid_ = true;
+}
+
+void VirtualRig::ensure_signal() const {
+  if (signal_valid_) return;
+  cv::Mat scene;
+  if (opt_.scene.kind == SceneKind::kCover) {
+    const auto& a = opt_.scene.cover_albedo;
+    cv::multiply(lit_locked(), cv::Scalar(a[0], a[1], a[2]), scene);
+  } else {
+    ensure_scene();
+    scene = sample_signal_;
+  }
+  signal_radiance_ = optics_.image(scene);
+  signal_rate_ = rate_of(signal_radiance_);
+  signal_valid_ = true;
+}
+
+void VirtualRig::ensure_background() const {
+  if (background_valid_) return;
+  const float b = static_cast<float>(1 / opt_.projector.contrast);
+  cv::Mat scene;
+  if (opt_.scene.kind == SceneKind::kCover) {
+    const auto& a = opt_.scene.cover_albedo;
+    cv::multiply(base_light_ * b, cv::Scalar(a[0], a[1], a[2]), scene);
+  } else {
+    if (sample_background_.empty())
+      sample_background_ = responses::exitance(*sample_, base_light_ * b);
+    scene = sample_background_;
+  }
+  background_rate_ = rate_of(optics_.image(scene));
+  background_valid_ = true;
+}
+
+void VirtualRig::ensure_vp_seen() const {
+  if (!vp_seen_.empty()) return;
+  cv::Mat rgb;
+  cv::merge(std::vector<cv::Mat>{vp_, vp_, vp_}, rgb);
+  cv::extractChannel(optics_.image(rgb), vp_seen_, 0);
 }
 
 acquire::Frame VirtualRig::grab() {
@@ -339,6 +398,94 @@ cv::Mat VirtualRig::expected_dn(double exposure_s) const {
 
 cv::Mat VirtualRig::sensor_response() const {
   return response_.clone();
+}
+
+cv::Mat VirtualRig::signal_radiance() const {
+  std::lock_guard lock(mutex_);
+  ensure_signal();
+  return signal_radiance_.clone();
+}
+
+cv::Mat VirtualRig::signal_rate() const {
+  std::lock_guard lock(mutex_);
+  ensure_signal();
+  return signal_rate_.clone();
+}
+
+cv::Mat VirtualRig::background_rate() const {
+  std::lock_guard lock(mutex_);
+  ensure_background();
+  return background_rate_.clone();
+}
+
+cv::Mat VirtualRig::flat_rate() const {
+  std::lock_guard lock(mutex_);
+  ensure_vp_seen();
+  const auto& a = opt_.scene.cover_albedo;
+  const auto& w = opt_.projector.white;
+  const double lit = 1 - 1 / opt_.projector.contrast;
+  cv::Mat flat(vp_seen_.size(), CV_32FC1);
+  for (int y = 0; y < flat.rows; ++y) {
+    const float* v = vp_seen_.ptr<float>(y);
+    const float* s = response_.ptr<float>(y);
+    const std::uint8_t* c = channel_.ptr<std::uint8_t>(y);
+    float* out = flat.ptr<float>(y);
+    for (int x = 0; x < flat.cols; ++x)
+      out[x] = static_cast<float>(s[x] * a[c[x]] * lit * w[c[x]] * v[x]);
+  }
+  return flat;
+}
+
+cv::Mat VirtualRig::pixel_gain() const {
+  return gain_.clone();
+}
+
+cv::Mat VirtualRig::camera_vignetting() const {
+  return vc_.clone();
+}
+
+cv::Mat VirtualRig::projector_vignetting() const {
+  return vp_.clone();
+}
+
+cv::Mat VirtualRig::projector_vignetting_seen() const {
+  std::lock_guard lock(mutex_);
+  ensure_vp_seen();
+  return vp_seen_.clone();
+}
+
+cv::Mat flat_fielded_radiance(const VirtualRig& rig, double min_relative) {
+  const RigOptions& o = rig.options();
+  const acquire::Cfa cfa = o.camera.cfa;
+  const cv::Mat flat = rig.flat_rate();
+  const cv::Mat v = rig.projector_vignetting_seen();
+  const cv::Mat e = rig.signal_radiance();
+  std::array<double, 3> sum{}, n{};
+  for (int y = 0; y < flat.rows; ++y)
+    for (int x = 0; x < flat.cols; ++x) {
+      const int c = acquire::cfa_channel(cfa, x, y);
+      sum[c] += flat.at<float>(y, x);
+      n[c] += 1;
+    }
+  // The flat's colour means, and what they are in radiance: M_c.
+  std::array<double, 3> mean{}, m{};
+  const double lit = 1 - 1 / o.projector.contrast;
+  for (int c = 0; c < 3; ++c) {
+    mean[c] = n[c] > 0 ? sum[c] / n[c] : 0;
+    m[c] = mean[c] / (o.scene.cover_albedo[c] * lit * o.projector.white[c]);
+  }
+  cv::Mat out(e.size(), CV_32FC3);
+  for (int y = 0; y < out.rows; ++y)
+    for (int x = 0; x < out.cols; ++x) {
+      const int own = acquire::cfa_channel(cfa, x, y);
+      const bool usable = mean[own] > 0 && flat.at<float>(y, x) / mean[own] >= min_relative;
+      const float vs = v.at<float>(y, x);
+      cv::Vec3f r(0, 0, 0);
+      if (usable && vs > 0)
+        for (int c = 0; c < 3; ++c) r[c] = static_cast<float>(m[c] * e.at<cv::Vec3f>(y, x)[c] / vs);
+      out.at<cv::Vec3f>(y, x) = r;
+    }
+  return out;
 }
 
 VirtualDevices make_virtual_devices(const RigOptions& rig, std::uint64_t seed) {

@@ -84,11 +84,44 @@ class VirtualRig {
   // sensor's part of a flat field (which also holds the projector's white and vignetting).
   cv::Mat sensor_response() const;
 
+  // --- Truth in the units of the acquisition front end (docs/rig.md, "Truth") ---
+  // The shown pattern's own light, without the projector's background (the light of the
+  // black pattern, white * v_p / contrast, which the black level measures and hdr-merge
+  // --black subtracts). Transport and optics are linear, so this is camera_radiance() minus
+  // the camera radiance of the black pattern in the same scene, computed on its own so that
+  // pixels the pattern does not reach are exactly 0.
+  cv::Mat signal_radiance() const;  // CV_32FC3 camera res., RGB
+  // CV_32FC1 camera res.: sensor_response * signal_radiance[cfa], DN/s: what hdr-merge with
+  // --black (and without --flat) estimates for the shown pattern.
+  cv::Mat signal_rate() const;
+  // CV_32FC1 camera res.: the rate of the black pattern in the current scene, DN/s (no
+  // offset): what black-level's per-pixel mean estimates. The pedestal (what hdr-merge
+  // reports as pedestal_dn) is options().camera.black_offset_dn.
+  cv::Mat background_rate() const;
+  // CV_32FC1 camera res.: the black-subtracted flat, white on the white cover, DN/s:
+  // sensitivity * g * v_c * cover_albedo[c] * (1 - 1/contrast) * white[c] * V, whatever the
+  // scene and pattern (V: projector_vignetting_seen()).
+  cv::Mat flat_rate() const;
+
+  // --- Fixed maps of the rig ---
+  cv::Mat pixel_gain() const;            // CV_32FC1 camera res.: g (photo-response non-uniformity)
+  cv::Mat camera_vignetting() const;     // CV_32FC1 camera res.: v_c
+  cv::Mat projector_vignetting() const;  // CV_32FC1 projector res.: v_p
+  // CV_32FC1 camera res.: V = the camera optics applied to v_p, the projector's fall-off as
+  // each camera pixel sees it (0 where the projector's image does not reach, partial at its
+  // edge).
+  cv::Mat projector_vignetting_seen() const;
+
  private:
   void ensure_scene() const;   // scene_radiance_ for the shown pattern
   void ensure_camera() const;  // camera_radiance_ and rate_
   void open_responses();
   cv::Mat light_locked() const;
+  cv::Mat lit_locked() const;      // the pattern's own light, light - white * v_p / contrast
+  void ensure_signal() const;      // signal_radiance_ and signal_rate_
+  void ensure_background() const;  // background_rate_
+  void ensure_vp_seen() const;     // vp_seen_
+  cv::Mat rate_of(const cv::Mat& camera_radiance) const;  // response * E[cfa]
 
   RigOptions opt_;
   std::uint64_t seed_;
@@ -99,6 +132,7 @@ class VirtualRig {
   cv::Mat channel_;     // CV_8UC1 camera res.: CFA channel of each pixel
   std::unique_ptr<responses::Reader> sample_;
   mutable cv::Mat sample_background_;  // exitance of the background light alone (linearity)
+  mutable cv::Mat sample_signal_;      // exitance of the pattern's own light (with scene_radiance_)
 
   mutable std::mutex mutex_;
   cv::Mat pattern_;  // CV_32FC1 projector res.: value / white_level of the shown image
@@ -107,7 +141,23 @@ class VirtualRig {
   std::uint64_t frames_ = 0;
   mutable bool scene_valid_ = false, camera_valid_ = false;
   mutable cv::Mat scene_radiance_, camera_radiance_, rate_;
+  // Truth caches: the pattern's own light (show() and scene switches invalidate), the black
+  // pattern's rate (scene switches invalidate), V (fixed).
+  mutable bool signal_valid_ = false, background_valid_ = false;
+  mutable cv::Mat signal_radiance_, signal_rate_, background_rate_, vp_seen_;
+  cv::Mat gain_, vc_, vp_;
 };
+
+// What hdr-merge --black --flat (hdr/flat.h) gives for the shown pattern and scene, per
+// channel, noise-free: the signal radiance divided by the projector's vignetting as the camera
+// sees it, in the flat's per-colour normalisation,
+//   out[c] = M_c * signal_radiance[c] / V
+//   M_c    = mean_c(flat_rate) / (cover_albedo[c] * (1 - 1/contrast) * white[c])
+// with mean_c the mean of flat_rate over the camera pixels of colour c (all pixels for mono).
+// The camera's gain and vignetting cancel in the flat division and do not appear. Pixels
+// whose normalised flat flat_rate / mean_c is below `min_relative` (hdr-merge --min-flat)
+// are 0, as in hdr-merge. CV_32FC3 camera res., RGB.
+cv::Mat flat_fielded_radiance(const VirtualRig& rig, double min_relative = 0.05);
 
 // The devices cam-bracket drives: the Camera and the Projector share `rig` (each keeps it
 // alive), through which the caller switches the scene or reads the truth.

@@ -395,3 +395,76 @@ TEST(VirtualRig, TheCoverReflectsItsAlbedoPerChannel) {
 
 }  // namespace
 }  // namespace tl::sim
+
+namespace tl::sim {
+namespace {
+
+// The front end's truth: the pattern's own light and the background add up to the rate,
+// the flat is white's signal on the cover, and the flat-fielded radiance undoes exactly the
+// gain and vignetting the flat holds.
+TEST(VirtualRig, SignalAndBackgroundSplitTheRate) {
+  const fs::path dir = fs::path(::testing::TempDir()) / "virtual_rig_signal";
+  fs::create_directories(dir);
+  RigOptions o = small_rig();
+  o.scene.responses = write_cross_responses(dir / "responses.h5", {100, 80, 16, 12});
+  VirtualRig rig(o, 1);
+  const Size p = o.projector.resolution;
+  for (SceneKind scene : {SceneKind::kCover, SceneKind::kSample}) {
+    rig.set_scene(scene);
+    rig.show(one_pixel(p, 108, 86));
+    const cv::Mat rate = rig.expected_rate(), signal = rig.signal_rate();
+    const cv::Mat background = rig.background_rate();
+    double top;
+    cv::minMaxLoc(rate, nullptr, &top);
+    EXPECT_LT(cv::norm(signal + background, rate, cv::NORM_INF), 1e-5 * top);
+    // Far from the lit pixel the pattern brings nothing: exactly 0, not a rounding residue.
+    EXPECT_EQ(signal.at<float>(20, 20), 0.0f);
+    const cv::Vec3d m = rig.homography() * cv::Vec3d(108, 86, 1);
+    const int mx = static_cast<int>(std::lround(m[0] / m[2])),
+              my = static_cast<int>(std::lround(m[1] / m[2]));
+    EXPECT_GT(signal.at<float>(my, mx), 0.0f);
+    EXPECT_GT(background.at<float>(my, mx), 0.0f);
+    // The black pattern's rate is the background, whatever was shown before.
+    rig.show(filled(p, 0));
+    EXPECT_LT(cv::norm(rig.expected_rate(), background, cv::NORM_INF), 1e-6 * top);
+    EXPECT_EQ(cv::countNonZero(rig.signal_rate()), 0);
+  }
+  // The flat is the white pattern's signal on the cover.
+  rig.set_scene(SceneKind::kCover);
+  rig.show(filled(p, 255));
+  const cv::Mat flat = rig.flat_rate();
+  double top;
+  cv::minMaxLoc(flat, nullptr, &top);
+  EXPECT_LT(cv::norm(flat, rig.signal_rate(), cv::NORM_INF), 1e-5 * top);
+  // V: 1 / (1 + k r^2)^2 seen through the optics; about 1 at the centre of the projector's
+  // image, 0 where the projector does not reach.
+  const cv::Mat v = rig.projector_vignetting_seen();
+  const cv::Vec3d c = rig.homography() * cv::Vec3d((p.w - 1) / 2.0, (p.h - 1) / 2.0, 1);
+  EXPECT_NEAR(v.at<float>(static_cast<int>(c[1] / c[2]), static_cast<int>(c[0] / c[2])), 1.0, 1e-3);
+  EXPECT_EQ(v.at<float>(0, 0), 0.0f);
+  // Flat-fielded white on the cover: each colour's flat mean wherever the projector reaches
+  // (gain, camera and projector vignetting gone), 0 where the flat is too dark.
+  const cv::Mat ff = flat_fielded_radiance(rig);
+  const cv::Mat gain = rig.pixel_gain(), vc = rig.camera_vignetting();
+  double sum[3] = {0, 0, 0}, n[3] = {0, 0, 0};
+  for (int y = 0; y < flat.rows; ++y)
+    for (int x = 0; x < flat.cols; ++x) {
+      const int ch = acquire::cfa_channel(o.camera.cfa, x, y);
+      sum[ch] += flat.at<float>(y, x);
+      n[ch] += 1;
+      // The flat is what the fixed maps say it is.
+      const double expect = o.camera.sensitivity * gain.at<float>(y, x) * vc.at<float>(y, x) *
+                            o.scene.cover_albedo[ch] * (1 - 1 / o.projector.contrast) *
+                            o.projector.white[ch] * v.at<float>(y, x);
+      ASSERT_NEAR(flat.at<float>(y, x), expect, 1e-5 * top) << x << "," << y;
+    }
+  for (int y = 40; y < 200; y += 7)
+    for (int x = 40; x < 280; x += 7)
+      for (int ch = 0; ch < 3; ++ch)
+        ASSERT_NEAR(ff.at<cv::Vec3f>(y, x)[ch], sum[ch] / n[ch], 1e-4 * sum[ch] / n[ch])
+            << x << "," << y << " channel " << ch;
+  EXPECT_EQ(ff.at<cv::Vec3f>(0, 0), cv::Vec3f(0, 0, 0));
+}
+
+}  // namespace
+}  // namespace tl::sim
