@@ -236,8 +236,22 @@ io::Json material_description(const responses::Info& info, const TextureSet& set
   return j;
 }
 
+void check_pixel_type(const TextureSet& set, exr::PixelType pixel_type) {
+  if (pixel_type != exr::PixelType::kHalf) return;
+  constexpr float kHalfMax = 65504.0f;
+  for (const Texture& t : set.textures) {
+    if (t.exact) continue;
+    for (float v : t.image.pixels)
+      if (std::abs(v) > kHalfMax)
+        throw Error("texture " + quote(t.file) + " holds " + std::to_string(v) +
+                        ", beyond the range of half floats (65504)",
+                    "export without --half");
+  }
+}
+
 void write_textures(const fs::path& dir, const TextureSet& set, exr::PixelType pixel_type,
                     const Progress& progress) {
+  check_pixel_type(set, pixel_type);
   for (std::size_t i = 0; i < set.textures.size(); ++i) {
     const Texture& t = set.textures[i];
     exr::WriteOptions opt;

@@ -98,8 +98,13 @@ exr::Image evaluation_map(const fs::path& errors, const fs::path& model,
 io::Json material_description(const responses::Info& info, const TextureSet& set,
                               exr::PixelType pixel_type);
 
+// Throws tl::Error naming the texture when `pixel_type` is half and a value (of a texture
+// not marked exact) is beyond half's range. Values below 6.1e-5 are stored as subnormal
+// halves, with less relative precision.
+void check_pixel_type(const TextureSet& set, exr::PixelType pixel_type);
+
 // Writes every texture as <dir>/<file> (atomic; identical files keep their mtime). Textures
-// marked exact stay float32.
+// marked exact stay float32. Calls check_pixel_type() before writing anything.
 void write_textures(const fs::path& dir, const TextureSet& set, exr::PixelType pixel_type,
                     const Progress& progress = {});
 

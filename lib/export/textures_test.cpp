@@ -113,6 +113,44 @@ TEST_F(TexturesTest, PeersTexturesReproduceTheModel) {
     }
 }
 
+TEST_F(TexturesTest, HalfTexturesReproduceTheModelWithinHalfPrecision) {
+  // Kernels falling off over four decades, as fitted ones do (eps floor 1e-4 of the peak):
+  // their tails are subnormal halves.
+  factor::NmfModelData m = small_nmf(12, 10, 9, 3);
+  for (int c = 0; c < 2; ++c)
+    for (int dy = -4; dy <= 4; ++dy)
+      for (int dx = -4; dx <= 4; ++dx)
+        for (int ch = 0; ch < 3; ++ch)
+          m.kernels[c * 243 + responses::window_index(9, dx, dy, ch)] =
+              float(0.2 * std::max(1e-4, std::exp(-1.3 * std::hypot(dx, dy) * (1 + 0.3 * c))));
+  write_textures(dir_, nmf_textures(m), exr::PixelType::kHalf);
+  TextureSet back;
+  back.rd = {{"terms", 3}};
+  for (const Texture& t : nmf_textures(m).textures)
+    back.textures.push_back({t.file, t.role, t.index, t.exact, exr::read(dir_ / t.file)});
+  const auto model = factor::make_nmf_model(m);
+  std::vector<float> r(243);
+  double worst = 0;
+  for (int y = 0; y < 10; ++y)
+    for (int x = 0; x < 12; ++x) {
+      model->response(x, y, r);
+      double err = 0, ref = 0;
+      for (int dy = -4; dy <= 4; ++dy)
+        for (int dx = -4; dx <= 4; ++dx)
+          for (int c = 0; c < 3; ++c) {
+            const double want = r[responses::window_index(9, dx, dy, c)];
+            const double d = nmf_from_textures(back, m.info, x, y, dx, dy, c) - want;
+            err += d * d;
+            ref += want * want;
+          }
+      if (ref > 0) worst = std::max(worst, std::sqrt(err / ref));
+    }
+  // Three half factors, each within 2^-11 relative: about 1e-3 at most per response.
+  EXPECT_LT(worst, 1.5e-3);
+  EXPECT_GT(worst, 0);
+  RecordProperty("worst_relative_error", std::to_string(worst));
+}
+
 TEST_F(TexturesTest, AlbedoIsTheSumOverExitPointsOnTheGrid) {
   const auto info = grid(5, 4, 3);
   factor::testing::write_responses(dir_ / "r.h5", info, [](int x, int, int dx, int dy, int c) {
@@ -183,6 +221,13 @@ TEST_F(TexturesTest, MaterialDescriptionListsEveryTexture) {
   write_textures(dir_, s, exr::PixelType::kHalf);
   EXPECT_EQ(exr::read(dir_ / "labels.exr").at(3, 3), -1.0f);
   EXPECT_TRUE(fs::exists(dir_ / "H_00.exr"));
+  TextureSet big = s;
+  big.textures[0].image.pixels[0] = 1e6f;  // labels are written as float: fine
+  check_pixel_type(big, exr::PixelType::kHalf);
+  big.textures[3].image.pixels[2] = -7e4f;
+  EXPECT_THAT(error_message([&] { write_textures(dir_ / "none", big, exr::PixelType::kHalf); }),
+              HasSubstr("texture 'F_00.exr' holds -70000.000000, beyond the range of half"));
+  check_pixel_type(big, exr::PixelType::kFloat);
 }
 
 TEST_F(TexturesTest, FilesOfOtherKindsAreRefused) {

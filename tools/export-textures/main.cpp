@@ -106,6 +106,7 @@ int main(int argc, char** argv) {
       set.rd["roles"]["error"] =
           "relative error of each response against the evaluation's reference: Y over the grid";
 
+    textures::check_pixel_type(set, type);
     fs::create_directories(dir, ec);
     if (ec)
       throw Error("cannot create output folder " + quote(dir.string()) + ": " + ec.message(),
