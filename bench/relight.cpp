@@ -1,8 +1,8 @@
 // Relighting throughput: a Peers model (model-nmf/1, in memory) of a 256 x 256 grid with
-// K = 21 and 16 terms, lit by a full white image (every row evaluated) and by a sparse dot
-// image (only blocks of rows without any light are skipped), with 1 and 2 threads; and the albedo
-// map of the same model. Prints the best wall time of a few repetitions (the least disturbed run)
-// and the model's responses evaluated per second.
+// K = 21 and 16 terms, lit by a full white image (every response evaluated) and by a sparse
+// dot image (only the lit points' responses evaluated), with 1 and 2 threads; and the albedo
+// map of the same model. Prints the best wall time of a few repetitions (the least disturbed
+// run) and the model's responses evaluated per second.
 //
 //   make bench && build/bin/bench_relight
 #include "render/relight.h"

@@ -2,8 +2,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <span>
 #include <vector>
 
 #include "io/atomic.h"
@@ -59,6 +62,43 @@ exr::Image read_png(const fs::path& path, PngDecode decode) {
         out.at(x, y, c) = float(lut[v]);
       }
   return out;
+}
+
+// Points (index within the block of rows [y0, y0 + n)) where some channel of light is on.
+std::vector<long> lit_points(const exr::Image& light, int y0, int n) {
+  std::vector<long> lit;
+  const long points = long(n) * light.width;
+  const float* l = light.pixels.data() + std::size_t(y0) * light.width * 3;
+  for (long p = 0; p < points; ++p)
+    if (l[p * 3] != 0 || l[p * 3 + 1] != 0 || l[p * 3 + 2] != 0) lit.push_back(p);
+  return lit;
+}
+
+// The responses of the `lit` points of the block starting at row y0, in the layout of
+// Model::rows, in parallel. As there, the failure of the first point wins, so the message
+// does not depend on thread timing, and no exception leaves the OpenMP region.
+void lit_responses(const factor::Model& model, int y0, const std::vector<long>& lit,
+                   std::vector<float>& rows) {
+  const responses::Info& info = model.info();
+  const std::size_t per_point = info.window() * 3;
+  const std::span<float> out(rows);
+  long first_failed = std::numeric_limits<long>::max();
+  std::exception_ptr failure;
+#pragma omp parallel for schedule(dynamic, 16)
+  for (long i = 0; i < long(lit.size()); ++i) {
+    const long p = lit[i];
+    try {
+      model.response(int(p % info.width), y0 + int(p / info.width),
+                     out.subspan(std::size_t(p) * per_point, per_point));
+    } catch (...) {
+#pragma omp critical(tl_render_lit_responses)
+      if (i < first_failed) {
+        first_failed = i;
+        failure = std::current_exception();
+      }
+    }
+  }
+  if (failure) std::rethrow_exception(failure);
 }
 
 }  // namespace
@@ -157,13 +197,18 @@ exr::Image relight(const factor::Model& model, const exr::Image& light, const Re
   std::vector<float> rows;
   for (int y0 = 0; y0 < H; y0 += block) {
     const int n = std::min(block, H - y0);
-    const auto first = light.pixels.begin() + std::ptrdiff_t(y0) * W * 3;
-    if (std::all_of(first, first + std::ptrdiff_t(n) * W * 3, [](float v) { return v == 0; })) {
+    const std::vector<long> lit = lit_points(light, y0, n);
+    if (lit.empty()) {
       report(progress, double(y0 + n) / H, "relighting");
       continue;  // unlit rows add nothing; skip evaluating the model there
     }
     rows.resize(info.row_floats() * n);
-    model.rows(y0, n, rows);
+    // A sparse image (dots, a logo on black) needs only its lit points' responses; unlit
+    // points are never read below, so what their part of `rows` holds does not matter.
+    if (lit.size() * 2 < std::size_t(n) * W)
+      lit_responses(model, y0, lit, rows);
+    else
+      model.rows(y0, n, rows);
     const int out0 = std::max(0, y0 - h), out1 = std::min(H, y0 + n + h);
     // Each output row is one thread's: sums run over ys, xs, dx ascending whatever the
     // threads and block size, so the result is the same bytes.

@@ -55,7 +55,9 @@ struct RelightOptions {
 };
 
 // Lo over the grid of `model` lit by `light` (W x H x 3, linear, on the grid).
-// Memory: one block of model rows plus the W x H image (accumulated in double). Deterministic
+// Memory: one block of model rows plus the W x H image (accumulated in double). Only lit
+// points' responses are evaluated where fewer than half of a block's points are lit (sparse
+// images), the block's rows through Model::rows otherwise. Deterministic
 // whatever the number of threads: each output row is summed by one thread in a fixed order.
 // Throws tl::Error when the sizes differ or the light has negative or non-finite values,
 // errors of the model (damaged file) as they are, tl::Cancelled when `progress` stops it.

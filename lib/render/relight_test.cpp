@@ -67,18 +67,23 @@ exr::Image random_light(int w, int h, std::uint64_t seed) {
 TEST_F(RelightTest, MatchesTheSumOverEntryPointsDirectly) {
   const auto info = grid(9, 7, 5);
   const factor::ResponsesModel model(responses(info));
-  const exr::Image light = random_light(9, 7, 3);
-  const exr::Image lo = relight(model, light);
-  for (int yo = 0; yo < 7; ++yo)
-    for (int xo = 0; xo < 9; ++xo)
-      for (int c = 0; c < 3; ++c) {
-        double sum = 0;
-        for (int ys = 0; ys < 7; ++ys)
-          for (int xs = 0; xs < 9; ++xs)
-            if (std::abs(xo - xs) <= 2 && std::abs(yo - ys) <= 2)
-              sum += light.at(xs, ys, c) * value(xs, ys, xo - xs, yo - ys, c);
-        EXPECT_NEAR(lo.at(xo, yo, c), sum, 1e-5 * sum);
-      }
+  exr::Image dense = random_light(9, 7, 3), sparse = dense;
+  for (std::size_t p = 0; p < 63; ++p)  // 7 of 63 points lit: only their responses evaluated
+    if (p % 9 != 4)
+      for (int c = 0; c < 3; ++c) sparse.pixels[p * 3 + c] = 0;
+  for (const exr::Image* light : {&dense, &sparse}) {
+    const exr::Image lo = relight(model, *light);
+    for (int yo = 0; yo < 7; ++yo)
+      for (int xo = 0; xo < 9; ++xo)
+        for (int c = 0; c < 3; ++c) {
+          double sum = 0;
+          for (int ys = 0; ys < 7; ++ys)
+            for (int xs = 0; xs < 9; ++xs)
+              if (std::abs(xo - xs) <= 2 && std::abs(yo - ys) <= 2)
+                sum += light->at(xs, ys, c) * value(xs, ys, xo - xs, yo - ys, c);
+          EXPECT_NEAR(lo.at(xo, yo, c), sum, 1e-5 * sum);
+        }
+  }
 }
 
 TEST_F(RelightTest, OneLitPointShowsItsResponseInsideTheGrid) {
