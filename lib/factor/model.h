@@ -17,6 +17,8 @@
 //                  fitted), /error_history float64 [iterations][3]
 //   model-svdga/1  Kurt et al.: R~'(xi, d)_c = inverse_transform(sum_j s_j f_j[i] v_j[d])
 //                  per channel (defined in factor/svdga.h)
+//   model-tsvd/1   plain truncated SVD, R~'(xi, d)_c = sum_j U_c[i][j] S_c[j] V_c[j][d], the
+//                  equal-storage baseline (factor/tsvd.h)
 //   responses/1    a responses.h5 is itself a model (exact), so relight and the evaluation
 //                  tool take measured responses wherever they take a model.
 
@@ -33,7 +35,7 @@ namespace tl::factor {
 class Model {
  public:
   virtual ~Model() = default;
-  // "nmf", "svd-ga", "responses".
+  // "nmf", "svd-ga", "tsvd", "responses".
   virtual std::string method() const = 0;
   // Grid, kernel size, ROI, pixel pitch of the responses the model stands for.
   virtual const responses::Info& info() const = 0;
@@ -51,8 +53,8 @@ inline bool in_support(const responses::Info& info, int x, int y, int dx, int dy
   return x + dx >= 0 && x + dx < info.width && y + dy >= 0 && y + dy < info.height;
 }
 
-// Opens any model file by its "schema" attribute: model-nmf/1, model-svdga/1 or
-// responses/1. Throws tl::Error naming the file for anything else.
+// Opens any model file by its "schema" attribute: model-nmf/1, model-svdga/1, model-tsvd/1
+// or responses/1. Throws tl::Error naming the file for anything else.
 std::unique_ptr<Model> load_model(const std::filesystem::path& path);
 
 }  // namespace tl::factor

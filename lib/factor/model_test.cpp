@@ -110,8 +110,8 @@ TEST_F(ModelTest, LoadModelNamesTheKindItCannotRead) {
     f.set("schema", "model-svdga/1");
   }
   EXPECT_THAT(error_message([&] { load_model(dir_ / "svdga.h5"); }),
-              HasSubstr("svdga.h5' is a model-svdga/1 file; this build reads responses/1 and "
-                        "model-nmf/1 models"));
+              HasSubstr("svdga.h5' is a model-svdga/1 file; this build reads responses/1, "
+                        "model-nmf/1 and model-tsvd/1 models"));
   {
     h5::File f = h5::File::create(dir_ / "nmf.h5");
     f.set("schema", "model-nmf/1");
