@@ -11,7 +11,7 @@ JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 DEMO_OUT ?= out/demo
 
-.PHONY: all deps build test test-asan bench demo format clean
+.PHONY: all deps build test test-asan bench results demo format clean
 
 all: build
 
@@ -35,6 +35,11 @@ test-asan:
 
 bench: build
 	MAKEFLAGS= cmake --build $(BUILD) -j$(JOBS) --target benchmarks
+
+# docs/results.md: the rig-sim catalogue through nmf and the equal-storage truncated SVD, plus
+# bench_nmf's figures (scripts/results.mk; resumable; RESULTS_PRESET=small for a quick run).
+results: bench
+	$(MAKE) -f scripts/results.mk BUILD=$(BUILD)
 
 # The main job. Until the acquisition and factorisation pipelines land it writes the
 # projector pattern set of the demo acquisition.
