@@ -253,8 +253,10 @@ def bench_section(path):
     header, rows, notes = None, [], []
     for line in text:
         if line.startswith("configuration"):
-            header = line.split()
-        elif header and re.match(r"^(tiled|straightforward|streamed).*\s[\d.]+%?\s", line):
+            header = ["configuration", "s/iteration", "CPU s/iteration", "GFLOP/s",
+                      "GFLOP per CPU-s", "% of sgemm", "% of sgemm per CPU-s", "peak MB",
+                      "peak / data"]
+        elif header and re.match(r"^(tiled,|straightforward|streamed,)", line):
             name = line[:28].strip()
             rows.append([name] + line[28:].split())
         elif line.strip() and not line.startswith("writing "):
