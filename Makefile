@@ -41,13 +41,15 @@ bench: build
 results: bench
 	$(MAKE) -f scripts/results.mk BUILD=$(BUILD)
 
-# The main job. Until the acquisition and factorisation pipelines land it writes the
-# projector pattern set of the demo acquisition.
+# The main job: the marble example end to end on the virtual rig (examples/marble/Makefile:
+# ground truth, calibration and acquisition captures, HDR, demosaic, homography, responses,
+# cluster, nmf, svd-ga, textures, relighting, evaluation), ending with report.md and
+# report.json in $(DEMO_OUT). A re-run redoes only what changed.
 demo: build
-	@mkdir -p $(DEMO_OUT)
-	$(BUILD)/bin/proj-pattern --projector 640x480 --roi 160,112,320,256 --spacing 17 \
-	  -o $(DEMO_OUT)/patterns --overwrite --progress
-	@echo "demo: pattern set in $(DEMO_OUT)/patterns (the end-to-end chain arrives with the pipeline)"
+	$(MAKE) --no-print-directory -f examples/marble/Makefile OUT=$(abspath $(DEMO_OUT)) \
+	  BIN=$(abspath $(BUILD))/bin PROGRESS=--progress -j$(JOBS)
+	@cat $(DEMO_OUT)/report.md
+	@echo "demo: everything is in $(DEMO_OUT); the report is $(DEMO_OUT)/report.json"
 
 format:
 	clang-format -i $$(git ls-files '*.h' '*.cpp')

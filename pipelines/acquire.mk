@@ -43,25 +43,30 @@ $(BLACK_RAW): $(OUT)/raw/black-%.h5: $(OUT)/patterns/black.png $(BRACKET_DEPS) $
 	@mkdir -p $(@D)
 	$(CAM_BRACKET) --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
 	  --pattern black --capture $* $(SAMPLE_SCENE) -o $@ --overwrite --quiet
+	@touch $@
 
 $(GRID_RAW): $(OUT)/raw/%.h5: $(OUT)/patterns/%.png $(BRACKET_DEPS) $(TRUTH)
 	@mkdir -p $(@D)
 	$(CAM_BRACKET) --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
 	  --pattern $* $(SAMPLE_SCENE) -o $@ --overwrite --quiet
+	@touch $@
 
 # The sample's black level: the background light it scatters differs from the cover's.
 $(OUT)/calib/black.h5: $(BLACK_RAW) $(BIN)/black-level
 	@mkdir -p $(@D)
 	$(BIN)/black-level $(BLACK_RAW) -o $@ --overwrite --quiet
+	@touch $@
 
 $(foreach p,$(GRID_IDS),$(OUT)/hdr/$(p).exr): $(OUT)/hdr/%.exr: $(OUT)/raw/%.h5 \
     $(OUT)/calib/black.h5 $(OUT)/calib/flat.exr $(PARAMS)/hdr.json $(BIN)/hdr-merge
 	@mkdir -p $(@D)
 	$(BIN)/hdr-merge --params $(PARAMS)/hdr.json $< --black $(OUT)/calib/black.h5 \
 	  --flat $(OUT)/calib/flat.exr -o $@ --overwrite --quiet
+	@touch $@
 
 $(OUT)/responses.h5: $(GRID_RGB) $(OUT)/rgb/white.exr $(OUT)/calib/homography.json $(PATTERNS) \
     $(PARAMS)/extract.json $(BIN)/extract-responses $(COMPARE)
 	$(BIN)/extract-responses --params $(PARAMS)/extract.json --patterns $(PATTERNS) \
 	  --homography $(OUT)/calib/homography.json --images $(OUT)/rgb --white $(OUT)/rgb/white.exr \
 	  $(if $(COMPARE),--truth $(COMPARE)) -o $@ --overwrite --quiet
+	@touch $@

@@ -79,6 +79,7 @@ include $(OUT)/patterns.mk
 
 $(PATTERNS): $(PARAMS)/patterns.json $(BIN)/proj-pattern
 	$(BIN)/proj-pattern --params $< -o $(@D) --overwrite --quiet
+	@touch $@
 
 # proj-pattern writes the PNGs with patterns.json and keeps those whose bytes did not change,
 # so they may be older than it: order-only, or `make -q` would never be satisfied.
@@ -88,6 +89,7 @@ $(OUT)/patterns.mk: $(PATTERNS)
 	cd $(OUT)/patterns && ids() { ls $$1-*.png | sed 's/\.png$$//' | tr '\n' ' '; } && \
 	  printf 'DOTS_IDS := %s\nGRID_IDS := %s\n' "$$(ids dots)" "$$(ids grid)" > ../patterns.mk.tmp
 	cmp -s $@.tmp $@ && rm $@.tmp || mv $@.tmp $@
+	@touch $@
 
 BLACK_COVER_RAW := $(foreach n,$(shell seq 1 $(BLACK_CAPTURES)),$(OUT)/raw/black-cover-$(n).h5)
 COVER_RAW := $(foreach p,white $(DOTS_IDS),$(OUT)/raw/$(p).h5)
@@ -97,20 +99,24 @@ $(BLACK_COVER_RAW): $(OUT)/raw/black-cover-%.h5: $(OUT)/patterns/black.png $(BRA
 	@mkdir -p $(@D)
 	$(CAM_BRACKET) --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
 	  --pattern black --capture $* $(COVER_SCENE) -o $@ --overwrite --quiet
+	@touch $@
 
 $(COVER_RAW): $(OUT)/raw/%.h5: $(OUT)/patterns/%.png $(BRACKET_DEPS)
 	@mkdir -p $(@D)
 	$(CAM_BRACKET) --params $(PARAMS)/bracket.json --rig $(RIG) --patterns $(PATTERNS) \
 	  --pattern $* $(COVER_SCENE) -o $@ --overwrite --quiet
+	@touch $@
 
 # Black level: many captures of the black pattern, per pixel mean and variance.
 $(OUT)/calib/black-cover.h5: $(BLACK_COVER_RAW) $(BIN)/black-level
 	@mkdir -p $(@D)
 	$(BIN)/black-level $(BLACK_COVER_RAW) -o $@ --overwrite --quiet
+	@touch $@
 
 # The flat field: the white pattern on the cover, black-subtracted, not flat-fielded.
 $(OUT)/calib/flat.exr: $(OUT)/raw/white.h5 $(OUT)/calib/black-cover.h5 $(PARAMS)/hdr.json $(BIN)/hdr-merge
 	$(BIN)/hdr-merge --params $(PARAMS)/hdr.json $< --black $(OUT)/calib/black-cover.h5 -o $@ --overwrite --quiet
+	@touch $@
 
 # White and dots as the grid captures will be: black-subtracted and flat-fielded. The white is
 # the white balance's reference (extract-responses --white).
@@ -119,13 +125,16 @@ $(foreach p,white $(DOTS_IDS),$(OUT)/hdr/$(p).exr): $(OUT)/hdr/%.exr: $(OUT)/raw
 	@mkdir -p $(@D)
 	$(BIN)/hdr-merge --params $(PARAMS)/hdr.json $< --black $(OUT)/calib/black-cover.h5 \
 	  --flat $(OUT)/calib/flat.exr -o $@ --overwrite --quiet
+	@touch $@
 
 $(OUT)/rgb/%.exr: $(OUT)/hdr/%.exr $(PARAMS)/demosaic.json $(BIN)/demosaic
 	@mkdir -p $(@D)
 	$(BIN)/demosaic --params $(PARAMS)/demosaic.json $< -o $@ --overwrite --quiet
+	@touch $@
 
 $(OUT)/calib/homography.json: $(foreach p,$(DOTS_IDS),$(OUT)/rgb/$(p).exr) $(PATTERNS) \
     $(PARAMS)/homography.json $(BIN)/homography-fit
 	@mkdir -p $(@D)
 	$(BIN)/homography-fit --params $(PARAMS)/homography.json --patterns $(PATTERNS) \
 	  --images $(OUT)/rgb $(if $(TRUTH),--truth-rig $(RIG)) -o $@ --overwrite --quiet
+	@touch $@

@@ -17,6 +17,11 @@ SEED ?= 1
 PROGRESS ?=
 PARAMS := $(OUT)/params
 
+# Every rule ends with `touch $@`. A tool that produces bytes identical to its existing output
+# keeps the file and its mtime (restat); make has no other record that the step ran, so the
+# touch marks it done: without it a step whose inputs changed but whose result did not would
+# stay older than its inputs and run again on every make (and `make -q` would never hold).
+
 # Parameter files: $(call keep-params,STEP) writes $(PARAMS)/STEP.json from STEP_params when
 # (and only when) its text changed, while the makefile is read, so `make -q` stays exact and
 # a rule that lists the file re-runs exactly when one of its values changed.

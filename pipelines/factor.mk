@@ -3,8 +3,12 @@
 #
 #   cluster         -> $(FACTOR)/clusters.h5        basis materials and their kernels g_c
 #   nmf             -> $(FACTOR)/model-nmf.h5       Rd ~ (F H) .* G, weighted NMF
+#   tsvd            -> $(FACTOR)/model-tsvd.h5      the plain truncated SVD at nmf's storage
 #   sss-eval        -> $(FACTOR)/eval/<model>.exr   against the measured responses
 #                      $(FACTOR)/eval/<model>-truth.exr   and against ground truth (TRUTH set)
+#   export-textures -> $(FACTOR)/textures/<model>/material.json + EXR textures for renderers
+#   relight         -> $(FACTOR)/relight/{measured,<model>}.exr   the sample under RELIGHT_IMAGE
+#                      (measured responses vs each model, compared in the model's manifest)
 #   sss-report      -> $(OUT)/report.json, $(OUT)/report.md
 #
 #   make -f pipelines/factor.mk RESPONSES=responses.h5 OUT=out/marble CLUSTERS=1 TERMS=16
@@ -32,31 +36,66 @@ NMF_ITERATIONS ?= 100
 NMF_TOLERANCE ?= 0.0001
 NMF_EPS ?= 0.0001
 
+# Textures in half precision (export-textures --half): yes or no.
+TEXTURES_HALF ?= yes
+# A projector-space image to relight the measured and the modelled sample with (PNG/EXR).
+RELIGHT_IMAGE ?= $(if $(wildcard $(OUT)/patterns/patterns.json),$(OUT)/patterns/dots-0.png)
+
 cluster_params = {"clusters": $(CLUSTERS), "kernel": "$(CLUSTER_KERNEL)", "eps": $(CLUSTER_EPS), "seed": $(SEED)}
 nmf_params = {"terms": $(TERMS), "iterations": $(NMF_ITERATIONS), "tolerance": $(NMF_TOLERANCE), "eps": $(NMF_EPS), "seed": $(SEED)}
 $(foreach step,cluster nmf,$(call keep-params,$(step)))
 
-MODELS := nmf
+# Every model is evaluated, relit and reported; the TEXTURED ones also become textures
+# (tsvd is a baseline, not a renderer's model).
+MODELS := nmf tsvd
+TEXTURED := nmf
 model_file = $(FACTOR)/model-$1.h5
 
-.PHONY: factor report
+.PHONY: factor textures relight report
 factor: $(foreach m,$(MODELS),$(call model_file,$(m)))
+TEXTURES := $(foreach m,$(TEXTURED),$(FACTOR)/textures/$(m)/material.json)
+RELIGHTS := $(if $(RELIGHT_IMAGE),$(foreach m,measured $(MODELS),$(FACTOR)/relight/$(m).exr))
+textures: $(TEXTURES)
+relight: $(RELIGHTS)
 report: $(OUT)/report.json
 
 $(FACTOR)/clusters.h5: $(RESPONSES) $(PARAMS)/cluster.json $(BIN)/cluster
 	@mkdir -p $(@D)
 	$(BIN)/cluster --params $(PARAMS)/cluster.json $< -o $@ --overwrite --quiet
+	@touch $@
 
 $(FACTOR)/model-nmf.h5: $(RESPONSES) $(FACTOR)/clusters.h5 $(PARAMS)/nmf.json $(BIN)/nmf
 	$(BIN)/nmf --params $(PARAMS)/nmf.json $< --clusters $(FACTOR)/clusters.h5 -o $@ --overwrite $(PROGRESS)
+	@touch $@
+
+$(FACTOR)/model-tsvd.h5: $(RESPONSES) $(FACTOR)/model-nmf.h5 $(BIN)/tsvd
+	$(BIN)/tsvd $< --match $(FACTOR)/model-nmf.h5 -o $@ --overwrite --quiet
+	@touch $@
 
 $(FACTOR)/eval/%.exr: $(FACTOR)/model-%.h5 $(RESPONSES) $(BIN)/sss-eval
 	@mkdir -p $(@D)
 	$(BIN)/sss-eval $< $(RESPONSES) --name $* -o $@ --overwrite --quiet
+	@touch $@
 
 $(FACTOR)/eval/%-truth.exr: $(FACTOR)/model-%.h5 $(TRUTH) $(BIN)/sss-eval
 	@mkdir -p $(@D)
 	$(BIN)/sss-eval $< $(TRUTH) --name $* -o $@ --overwrite --quiet
+	@touch $@
+
+$(FACTOR)/textures/%/material.json: $(FACTOR)/model-%.h5 $(FACTOR)/eval/%.exr $(BIN)/export-textures
+	$(BIN)/export-textures $< --evaluation $(FACTOR)/eval/$*.exr $(if $(filter yes,$(TEXTURES_HALF)),--half) \
+	  -o $(@D) --overwrite --quiet
+	@touch $@
+
+$(FACTOR)/relight/measured.exr: $(RESPONSES) $(RELIGHT_IMAGE) $(BIN)/relight
+	@mkdir -p $(@D)
+	$(BIN)/relight $(RESPONSES) $(RELIGHT_IMAGE) -o $@ --preview $(@D)/measured.png --overwrite --quiet
+	@touch $@
+
+$(FACTOR)/relight/%.exr: $(FACTOR)/model-%.h5 $(FACTOR)/relight/measured.exr $(BIN)/relight
+	$(BIN)/relight $< $(RELIGHT_IMAGE) -o $@ --compare $(FACTOR)/relight/measured.exr \
+	  --preview $(@D)/$*.png --overwrite --quiet
+	@touch $@
 
 EVALS := $(foreach m,$(MODELS),$(FACTOR)/eval/$(m).exr $(if $(TRUTH),$(FACTOR)/eval/$(m)-truth.exr))
 report_method = --method $1 $(call model_file,$1) $(FACTOR)/eval/$1.exr $(if $(TRUTH),$(FACTOR)/eval/$1-truth.exr)
@@ -65,3 +104,4 @@ $(OUT)/report.json: $(EVALS) $(HOMOGRAPHY) $(RESPONSES) $(BIN)/sss-report
 	$(BIN)/sss-report $(if $(HOMOGRAPHY),--homography $(HOMOGRAPHY)) --responses $(RESPONSES) \
 	  $(foreach m,$(MODELS),$(call report_method,$(m))) \
 	  -o $@ --markdown $(OUT)/report.md --overwrite --quiet
+	@touch $@

@@ -36,7 +36,10 @@ truth: $(TRUTH)
 $(TRUTH): $(MATERIAL) $(PARAMS)/truth.json $(BIN)/rig-sim
 	@mkdir -p $(@D)
 	$(BIN)/rig-sim truth --params $(PARAMS)/truth.json $(MATERIAL) -o $@ --overwrite --quiet
+	@touch $@
 
 include $(TL_ROOT)/pipelines/acquire.mk
 include $(TL_ROOT)/pipelines/factor.mk
 .DEFAULT_GOAL := all
+# Only now are TEXTURES and RELIGHTS known (factor.mk): prerequisites expand when read.
+all: $(TEXTURES) $(RELIGHTS)

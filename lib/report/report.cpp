@@ -70,7 +70,10 @@ io::Json method_entry(const MethodInput& in) {
   e["name"] = in.name;
   e["method"] = measured["method"];
   e["model"] = in.model.string();
-  e["terms"] = model.contains("terms") ? model["terms"] : io::Json(nullptr);
+  // Terms of the factorisation: nmf's T, svd-ga's K, a truncated SVD's rank.
+  e["terms"] = model.contains("terms") ? model["terms"]
+               : model.contains("rank") ? model["rank"]
+                                        : io::Json(nullptr);
   e["clusters"] = model.contains("clusters") ? model["clusters"] : io::Json(nullptr);
   e["resolution"] = measured["grid"];
   e["kernel_size"] = measured["kernel_size"];

@@ -1,0 +1,59 @@
+#!/usr/bin/env bats
+# The demo recipe (examples/marble/Makefile, what `make demo` runs) end to end on the virtual
+# rig: interrupted mid-way and re-run, its report checked against the issue's thresholds, then
+# make -q up to date and an identical re-run that touches nothing.
+
+load test_helper
+
+at_most() {
+  /usr/bin/python3 -c "import sys; sys.exit(0 if float('$1') <= float('$2') else 1)"
+}
+
+recipe() {
+  make --no-print-directory -f "$TL_SOURCE_DIR/examples/marble/Makefile" OUT="$PWD/out" BIN="$TL_BIN" "$@"
+}
+
+mtimes() {
+  find out -type f -printf '%p %T@\n' | sort
+}
+
+@test "demo: interrupted and re-run, it finishes; report within thresholds; re-run does nothing" {
+  unset MAKEFLAGS MFLAGS MAKELEVEL
+  # Interrupt the run once some captures exist (SIGTERM to make and its children).
+  setsid bash -c "make --no-print-directory -f '$TL_SOURCE_DIR/examples/marble/Makefile' \
+    OUT='$PWD/out' BIN='$TL_BIN' -j2 > first.log 2>&1" &
+  pid=$!
+  for _ in $(seq 1 600); do
+    [[ $(ls out/raw/grid-*.h5 2>/dev/null | wc -l) -ge 10 ]] && break
+    sleep 0.1
+  done
+  kill -TERM -- "-$pid"
+  wait "$pid" || true
+  [[ ! -e out/report.json ]] || false
+
+  run recipe -j2
+  assert_success
+  # Nothing half-written survives: no temporaries, every data file matches its manifest's hash.
+  [[ -z $(find out -name '.*.tmp-*') ]] || false
+  for f in out/raw/*.h5 out/calib/*.h5 out/responses.h5 out/truth.h5 out/factor/*.h5; do
+    sss-info --verify "$f" > /dev/null || { echo "corrupt: $f"; false; }
+  done
+
+  validate out/report.json out/factor/textures/nmf/material.json
+  r=out/report.json
+  median=$(jq -r '.acquisition.responses_vs_truth.median' $r)
+  nmf_avg=$(jq -r '.methods[] | select(.name == "nmf") | .rel_error.avg' $r)
+  echo "responses vs truth median $median, nmf average relative error $nmf_avg" >&3
+  at_most "$(jq -r '.acquisition.homography_rms_px' $r)" 0.1
+  at_most "$median" 0.03
+  at_most "$nmf_avg" 0.05
+  [[ -s out/report.md ]] || false
+
+  run recipe -q
+  assert_success
+  before=$(mtimes)
+  run recipe
+  assert_success
+  refute_output --partial "bin/"
+  [[ $(mtimes) == "$before" ]] || false
+}
