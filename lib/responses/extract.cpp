@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <map>
+#include <optional>
 
+#include "sim/optics.h"
 #include "util/error.h"
 
 namespace tl::responses {
@@ -34,27 +36,249 @@ bool bilinear(const exr::Image& img, cv::Point2d p, float* rgb) {
   return true;
 }
 
-// One response: the K x K exit pixels around lit pixel (px, py), each the mean of s x s
-// bilinear samples of its footprint, times the gains. False when a sample falls off the image.
-bool response(const exr::Image& img, const cv::Matx33d& h, int px, int py, const ExtractOptions& opt,
+// The n x n exit pixels from (x0, y0), each the mean of s x s bilinear samples of its
+// footprint, times the gains, into out[(j * n + i) * 3 + c] (unclipped). False when a sample
+// falls off the image (that pixel is then 0).
+bool resample(const exr::Image& img, const cv::Matx33d& h, int x0, int y0, int n, const ExtractOptions& opt,
               float* out) {
-  const int k = opt.kernel_size, half = k / 2, s = opt.supersample;
-  for (int dy = -half; dy <= half; ++dy)
-    for (int dx = -half; dx <= half; ++dx) {
+  const int s = opt.supersample;
+  bool inside = true;
+  for (int j = 0; j < n; ++j)
+    for (int i = 0; i < n; ++i) {
       double acc[3] = {0, 0, 0};
-      for (int b = 0; b < s; ++b)
-        for (int a = 0; a < s; ++a) {
-          const cv::Point2d u(px + dx + (a + 0.5) / s - 0.5, py + dy + (b + 0.5) / s - 0.5);
-          float v[3];
-          if (!bilinear(img, geometry::apply(h, u), v)) return false;
+      bool ok = true;
+      for (int b = 0; b < s && ok; ++b)
+        for (int a = 0; a < s && ok; ++a) {
+          const cv::Point2d u(x0 + i + (a + 0.5) / s - 0.5, y0 + j + (b + 0.5) / s - 0.5);
+          float v[3] = {0, 0, 0};
+          ok = bilinear(img, geometry::apply(h, u), v);
           for (int c = 0; c < 3; ++c) acc[c] += v[c];
         }
-      for (int c = 0; c < 3; ++c)
-        // Noise makes dark exit pixels slightly negative; Rd is not, and readers refuse it.
-        out[window_index(k, dx, dy, c)] = float(std::max(0.0, acc[c] / (s * s) * opt.white_balance[c]));
+      float* dst = out + (std::size_t(j) * n + i) * 3;
+      for (int c = 0; c < 3; ++c) dst[c] = ok ? float(acc[c] / (s * s) * opt.white_balance[c]) : 0.0f;
+      inside = inside && ok;
     }
+  return inside;
+}
+
+// One response by resampling: the K x K exit pixels around lit pixel (px, py). False when a
+// sample falls off the image.
+bool response(const exr::Image& img, const cv::Matx33d& h, int px, int py, const ExtractOptions& opt,
+              float* out) {
+  const int k = opt.kernel_size, half = k / 2;
+  if (!resample(img, h, px - half, py - half, k, opt, out)) return false;
+  // Noise makes dark exit pixels slightly negative; Rd is not, and readers refuse it.
+  for (std::size_t i = 0; i < std::size_t(k) * k * 3; ++i) out[i] = std::max(0.0f, out[i]);
   return true;
 }
+
+// Per-thread scratch of the inversion.
+struct Scratch {
+  std::vector<std::uint32_t> start;  // camera pixel (row of A) r owns [start[r], start[r + 1])
+  std::vector<std::uint32_t> col;    // unknown (j * n + i of the (K + 2m)^2 window)
+  std::vector<float> w;
+  std::vector<float> warm;  // resampled values, n * n * 3
+  std::vector<std::uint8_t> use;  // per row and channel: the pixel measured that channel
+  std::vector<double> b, x, r, g, p, q;
+};
+
+struct SolveResult {
+  int iterations = 0;  // most over the channels
+  int iteration_sum = 0;  // over the channels
+  bool converged = true;
+  double residual = 0;  // ||A x - b|| / ||b||, all channels
+};
+
+// One response by inverting the camera model (extract.h). The Gaussian blur and the box
+// footprints are inverted together here rather than with a generic deconvolution (OpenCV's
+// or a Wiener filter) because the kernel is not shift-invariant in projector space: each
+// camera pixel sees its own clipped piece of several projector pixels, and the data lie on
+// the camera grid, the unknowns on the projector's. A is tiny and sparse; Eigen's
+// LeastSquaresConjugateGradient would need it assembled as a SparseMatrix with the Tikhonov
+// rows appended, per point and channel (and its channel masks); CGLS over the row arrays
+// here is a few dozen lines and allocates nothing after the first point.
+class Inverter {
+ public:
+  Inverter(const geometry::Calibration& cal, const ExtractOptions& opt)
+      : cal_(cal), opt_(opt), optics_(cal.h, cal.projector, cal.camera, opt.psf_sigma_px) {
+    // Camera pixels per projector pixel (J, at the projector's centre: a rig's tilt changes it
+    // by a few per cent across the image), times each channel's share of the mosaic: its own
+    // samples per unknown.
+    const cv::Point2d c(cal.projector.w / 2.0, cal.projector.h / 2.0);
+    const cv::Point2d a = geometry::apply(cal.h, c), bx = geometry::apply(cal.h, c + cv::Point2d(1, 0)),
+                      by = geometry::apply(cal.h, c + cv::Point2d(0, 1));
+    const double j = std::fabs((bx - a).cross(by - a));
+    for (int ch = 0; ch < 3; ++ch) {
+      double share = 0;
+      if (opt.cfa != acquire::Cfa::kMono)
+        for (int y = 0; y < 2; ++y)
+          for (int x = 0; x < 2; ++x) share += acquire::cfa_channel(opt.cfa, x, y) == ch ? 0.25 : 0.0;
+      native_[ch] = opt.cfa != acquire::Cfa::kMono && j * share >= opt.native_density;
+    }
+  }
+  bool native(int c) const { return native_[c]; }
+
+  std::size_t weights() const { return optics_.weights(); }
+
+  // False when the K x K window's footprint leaves the camera image.
+  bool solve(const exr::Image& img, int px, int py, Scratch& s, float* out, SolveResult* res) const {
+    const int k = opt_.kernel_size, half = k / 2, m = opt_.margin, n = k + 2 * m;
+    const int x0 = px - half - m, y0 = py - half - m;
+    s.warm.assign(std::size_t(n) * n * 3, 0.0f);
+    resample(img, cal_.h, x0, y0, n, opt_, s.warm.data());
+    // The K x K window itself must be seen. H maps its square to a convex quadrilateral, so
+    // the four corners inside the (convex) image suffice.
+    for (double cy : {py - half - 0.5, py + half + 0.5})
+      for (double cx : {px - half - 0.5, px + half + 0.5}) {
+        const cv::Point2d c = geometry::apply(cal_.h, {cx, cy});
+        if (!(c.x >= 0 && c.y >= 0 && c.x <= img.width - 1 && c.y <= img.height - 1)) return false;
+      }
+    // Camera pixels whose footprint may meet the (K + 2m) window: its corners through H.
+    double lo_x = HUGE_VAL, lo_y = HUGE_VAL, hi_x = -HUGE_VAL, hi_y = -HUGE_VAL;
+    for (double cy : {y0 - 0.5, y0 + n - 0.5})
+      for (double cx : {x0 - 0.5, x0 + n - 0.5}) {
+        const cv::Point2d c = geometry::apply(cal_.h, {cx, cy});
+        lo_x = std::min(lo_x, c.x), hi_x = std::max(hi_x, c.x);
+        lo_y = std::min(lo_y, c.y), hi_y = std::max(hi_y, c.y);
+      }
+    const int cx0 = std::max(0, int(std::floor(lo_x))), cx1 = std::min(img.width - 1, int(std::ceil(hi_x)));
+    const int cy0 = std::max(0, int(std::floor(lo_y))), cy1 = std::min(img.height - 1, int(std::ceil(hi_y)));
+    s.start.assign(1, 0);
+    s.col.clear();
+    s.w.clear();
+    s.b.clear();
+    s.use.clear();
+    const int pw = cal_.projector.w;
+    for (int y = cy0; y <= cy1; ++y)
+      for (int x = cx0; x <= cx1; ++x) {
+        const auto idx = optics_.pixel_index(x, y);
+        const auto wt = optics_.pixel_weight(x, y);
+        if (idx.empty()) continue;
+        bool inside = true;
+        for (std::uint32_t e : idx) {
+          const int i = int(e % std::uint32_t(pw)) - x0, j = int(e / std::uint32_t(pw)) - y0;
+          if (i < 0 || j < 0 || i >= n || j >= n) {
+            inside = false;
+            break;
+          }
+        }
+        // A pixel that also sees light from outside the unknowns would pull it into the ring.
+        if (!inside) continue;
+        for (std::size_t e = 0; e < idx.size(); ++e) {
+          const int i = int(idx[e] % std::uint32_t(pw)) - x0, j = int(idx[e] / std::uint32_t(pw)) - y0;
+          s.col.push_back(std::uint32_t(j * n + i));
+          s.w.push_back(wt[e]);
+        }
+        s.start.push_back(std::uint32_t(s.col.size()));
+        for (int c = 0; c < 3; ++c) {
+          s.b.push_back(img.at(x, y, c) * opt_.white_balance[c]);
+          s.use.push_back(!native_[c] || acquire::cfa_channel(opt_.cfa, x, y) == c);
+        }
+      }
+    const std::size_t rows = s.start.size() - 1, unknowns = std::size_t(n) * n;
+    auto apply = [&](const std::vector<double>& v, std::vector<double>& av, int c) {  // av = A v
+      for (std::size_t r = 0; r < rows; ++r) {
+        double a = 0;
+        for (std::uint32_t e = s.start[r]; e < s.start[r + 1]; ++e) a += s.w[e] * v[s.col[e] * 3 + c];
+        av[r * 3 + c] = s.use[r * 3 + c] ? a : 0.0;
+      }
+    };
+    auto apply_t = [&](const std::vector<double>& v, std::vector<double>& atv, int c) {  // A^T v
+      for (std::size_t u = 0; u < unknowns; ++u) atv[u * 3 + c] = 0;
+      for (std::size_t r = 0; r < rows; ++r)
+        if (s.use[r * 3 + c])
+          for (std::uint32_t e = s.start[r]; e < s.start[r + 1]; ++e) atv[s.col[e] * 3 + c] += s.w[e] * v[r * 3 + c];
+    };
+    s.x.assign(s.warm.begin(), s.warm.end());
+    s.r.assign(rows * 3, 0);
+    s.q.assign(rows * 3, 0);
+    s.g.assign(unknowns * 3, 0);
+    s.p.assign(unknowns * 3, 0);
+    res->iterations = res->iteration_sum = 0;
+    res->converged = true;
+    double res_num = 0, res_den = 0;
+    for (int c = 0; c < 3; ++c) {
+      // lambda relative to the mean diagonal of A^T A (sum of squared weights / unknowns).
+      double diag = 0;
+      for (std::size_t r = 0; r < rows; ++r)
+        if (s.use[r * 3 + c])
+          for (std::uint32_t e = s.start[r]; e < s.start[r + 1]; ++e) diag += double(s.w[e]) * s.w[e];
+      const double lambda = opt_.tikhonov * diag / double(unknowns);
+      // CGLS on [A; sqrt(lambda) I] x = [b; 0]: r = b - A x, g = A^T r - lambda x.
+      double atb = 0;
+      apply_t(s.b, s.g, c);
+      for (std::size_t u = 0; u < unknowns; ++u) atb += s.g[u * 3 + c] * s.g[u * 3 + c];
+      apply(s.x, s.r, c);
+      for (std::size_t r = 0; r < rows; ++r) s.r[r * 3 + c] = s.use[r * 3 + c] ? s.b[r * 3 + c] - s.r[r * 3 + c] : 0.0;
+      apply_t(s.r, s.g, c);
+      double gamma = 0;
+      for (std::size_t u = 0; u < unknowns; ++u) {
+        s.g[u * 3 + c] -= lambda * s.x[u * 3 + c];
+        s.p[u * 3 + c] = s.g[u * 3 + c];
+        gamma += s.g[u * 3 + c] * s.g[u * 3 + c];
+      }
+      const double stop = opt_.tolerance * opt_.tolerance * atb;
+      int it = 0;
+      while (gamma > stop && it < opt_.max_iterations) {
+        apply(s.p, s.q, c);
+        double delta = 0;
+        for (std::size_t r = 0; r < rows; ++r) delta += s.q[r * 3 + c] * s.q[r * 3 + c];
+        for (std::size_t u = 0; u < unknowns; ++u) delta += lambda * s.p[u * 3 + c] * s.p[u * 3 + c];
+        if (!(delta > 0)) break;
+        const double alpha = gamma / delta;
+        for (std::size_t u = 0; u < unknowns; ++u) s.x[u * 3 + c] += alpha * s.p[u * 3 + c];
+        for (std::size_t r = 0; r < rows; ++r) s.r[r * 3 + c] -= alpha * s.q[r * 3 + c];
+        apply_t(s.r, s.g, c);
+        double next = 0;
+        for (std::size_t u = 0; u < unknowns; ++u) {
+          s.g[u * 3 + c] -= lambda * s.x[u * 3 + c];
+          next += s.g[u * 3 + c] * s.g[u * 3 + c];
+        }
+        const double beta = next / gamma;
+        gamma = next;
+        for (std::size_t u = 0; u < unknowns; ++u) s.p[u * 3 + c] = s.g[u * 3 + c] + beta * s.p[u * 3 + c];
+        ++it;
+      }
+      if (gamma > stop) res->converged = false;
+      res->iterations = std::max(res->iterations, it);
+      res->iteration_sum += it;
+      for (std::size_t r = 0; r < rows; ++r)
+        if (s.use[r * 3 + c]) {
+          res_num += s.r[r * 3 + c] * s.r[r * 3 + c];
+          res_den += s.b[r * 3 + c] * s.b[r * 3 + c];
+        }
+    }
+    res->residual = res_den > 0 ? std::sqrt(res_num / res_den) : 0;
+    // The resampled window's sum is the light through it, whatever the blur (footprint
+    // averages of a radiance); the fit's may drift where the data are sparse or the demosaic's
+    // interpolation disagrees with the model. Keep the resampled sum, per channel.
+    if (opt_.keep_energy)
+      for (int c = 0; c < 3; ++c) {
+        double fit = 0, ref = 0;
+        for (int j = m; j < m + k; ++j)
+          for (int i = m; i < m + k; ++i) {
+            const std::size_t u = (std::size_t(j) * n + i) * 3 + c;
+            fit += std::max(0.0, s.x[u]);
+            ref += s.warm[u];
+          }
+        if (fit > 0 && ref > 0)
+          for (std::size_t u = 0; u < unknowns; ++u) s.x[u * 3 + c] *= ref / fit;
+      }
+    for (int dy = -half; dy <= half; ++dy)
+      for (int dx = -half; dx <= half; ++dx)
+        for (int c = 0; c < 3; ++c)
+          // Noise makes dark exit pixels slightly negative; Rd is not, and readers refuse it.
+          out[window_index(k, dx, dy, c)] =
+              float(std::max(0.0, s.x[(std::size_t(dy + half + m) * n + (dx + half + m)) * 3 + c]));
+    return true;
+  }
+
+ private:
+  const geometry::Calibration& cal_;
+  const ExtractOptions& opt_;
+  sim::CameraOptics optics_;
+  std::array<bool, 3> native_{};
+};
 
 }  // namespace
 
@@ -68,6 +292,14 @@ bool ExtractOptions::IsValid(std::string* error) const {
   if (supersample < 1 || supersample > 16)
     return fail("supersample must be in 1..16, got " + std::to_string(supersample));
   if (!(pixel_pitch_mm > 0)) return fail("the pixel pitch must be positive");
+  if (!(psf_sigma_px >= 0) || psf_sigma_px > 10)
+    return fail("the PSF sigma must be in 0..10 camera pixels, got " + std::to_string(psf_sigma_px));
+  if (margin < 0 || margin > 8) return fail("the margin must be in 0..8, got " + std::to_string(margin));
+  if (!(tikhonov >= 0) || !std::isfinite(tikhonov))
+    return fail("the Tikhonov weight must be non-negative and finite");
+  if (max_iterations < 1) return fail("max_iterations must be positive");
+  if (!(tolerance > 0)) return fail("the tolerance must be positive");
+  if (!(native_density >= 0)) return fail("native_density must be non-negative");
   for (double g : white_balance)
     if (!(g > 0) || !std::isfinite(g)) return fail("white balance gains must be positive and finite");
   return true;
@@ -160,6 +392,16 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
 
   ExtractStats stats;
   stats.points = roi.w * roi.h;
+  // The camera model, once for the whole camera (sim/optics.h: ~0.2 s and a few MB for
+  // small.json, ~2.5 s and ~90 MB for default.json).
+  std::optional<Inverter> inverter;
+  if (opt.invert) {
+    inverter.emplace(cal, opt);
+    stats.model_weights = inverter->weights();
+    for (int c = 0; c < 3; ++c) stats.native[c] = inverter->native(c);
+  }
+  double iteration_sum = 0;
+  std::vector<double> residuals;
   const std::size_t row_floats = info.row_floats();
   const std::size_t row_bytes = row_floats * sizeof(float) + std::size_t(roi.w);
   const std::size_t chunk_rows = std::max<std::size_t>(1, opt.memory_budget / row_bytes);
@@ -173,20 +415,36 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
       const std::size_t n = std::min(chunk_rows, rows.size() - r0);
       std::vector<float> buf(n * row_floats, 0.0f);
       std::vector<std::uint8_t> valid(n * std::size_t(roi.w), 0);
+      std::vector<SolveResult> solved(inverter ? n * std::size_t(roi.w) : 0);
       ++stats.chunks;
       for (int k : members) {
         const auto& p = set.patterns[std::size_t(k)];
         const exr::Image img = source(p);
         check_image(img, cal, p.id);
         ++stats.images_read;
-        for (std::size_t r = 0; r < n; ++r) {
-          const int y = rows[r0 + r];
-          for (int i = 0; i < p.count_x; ++i) {
+        // Points are independent (each writes its own window and record): the result does
+        // not depend on the thread count.
+        const long points = long(n) * p.count_x;
+#pragma omp parallel
+        {
+          Scratch scratch;
+#pragma omp for schedule(dynamic, 4)
+          for (long t = 0; t < points; ++t) {
+            const std::size_t r = std::size_t(t / p.count_x);
+            const int i = int(t % p.count_x);
+            const int y = rows[r0 + r];
             const int px = p.origin_x + i * p.step, py = roi.y + y;
             if (!roi.contains(px, py)) continue;
             const std::size_t col = std::size_t(px - roi.x);
             float* dst = buf.data() + r * row_floats + col * window;
-            if (response(img, cal.h, px, py, opt, dst))
+            bool ok;
+            if (inverter) {
+              SolveResult& sr = solved[r * roi.w + col];
+              ok = inverter->solve(img, px, py, scratch, dst, &sr);
+            } else {
+              ok = response(img, cal.h, px, py, opt, dst);
+            }
+            if (ok)
               valid[r * roi.w + col] = 1;
             else
               std::fill(dst, dst + window, 0.0f);
@@ -196,12 +454,26 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
       for (std::size_t r = 0; r < n; ++r) {
         out.write_rows(rows[r0 + r], 1, std::span<const float>(buf.data() + r * row_floats, row_floats),
                        std::span<const std::uint8_t>(valid.data() + r * roi.w, std::size_t(roi.w)));
-        for (std::size_t x = 0; x < std::size_t(roi.w); ++x) stats.valid += valid[r * roi.w + x];
+        for (std::size_t x = 0; x < std::size_t(roi.w); ++x) {
+          if (!valid[r * roi.w + x]) continue;
+          ++stats.valid;
+          if (!inverter) continue;
+          const SolveResult& sr = solved[r * roi.w + x];
+          iteration_sum += double(sr.iteration_sum);
+          stats.iterations_max = std::max(stats.iterations_max, sr.iterations);
+          stats.unconverged += sr.converged ? 0 : 1;
+          residuals.push_back(sr.residual);
+        }
       }
     }
     ++groups_done;
     if (progress && !progress(double(groups_done) / double(by_row_origin.size()), "extracting"))
       throw Cancelled();
+  }
+  if (stats.valid > 0 && inverter) {
+    stats.iterations_mean = iteration_sum / (3.0 * stats.valid);
+    std::nth_element(residuals.begin(), residuals.begin() + residuals.size() / 2, residuals.end());
+    stats.residual_median = residuals[residuals.size() / 2];
   }
   return stats;
 }

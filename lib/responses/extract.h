@@ -20,6 +20,33 @@
 // projector area ratio out of the result (a sum of camera pixels would need dividing by J);
 // the camera's own blur (pixel box and lens) remains, as in any measurement.
 //
+// Inverting the camera's blur (docs/extract.md has the method and the measurements). The
+// resampled value above is the image's mean over the footprint, and the image is the exit
+// radiance seen through the camera's pixel response s = box (x) G_sigma (pixel box and lens
+// PSF; sim/optics.h is the same model), then demosaiced: at ~1 camera pixel per projector
+// pixel the lit pixel's peak, which holds most of Rd, leaks into its neighbours (45% median
+// error per response at small.json's geometry, 31% at default.json's). So by default each
+// response is the solution of a small regularised least-squares problem on the camera's model:
+//   unknowns  x: the (K + 2m)^2 projector pixels of the window and a ring of m pixels around
+//             it (which take the light of the neighbouring exit pixels; discarded after)
+//   data      b: every camera pixel whose response lies entirely on those pixels, times the
+//             gains; per channel either all of them (the demosaiced image) or, when the
+//             channel's own mosaic samples are at least native_density per unknown, only
+//             those (the demosaic's interpolation of a peak is not the model's)
+//   model     b_j = sum_i A_ji x_i, A_ji = integral of camera pixel j's response s over the
+//             footprint H(square i) (exact polygon clipping, erf of the cut Gaussian; built
+//             once for the whole camera, about 8 non-zeros per camera pixel)
+//   solve     min ||A x - b||^2 + lambda ||x||^2, lambda = tikhonov * mean(diag(A^T A)),
+//             by CGLS (conjugate gradients on the normal equations, never forming A^T A)
+//             warm-started from the resampled values, per colour channel; negative values
+//             (noise) are clipped to 0 and each channel is scaled to the resampled window's
+//             sum (keep_energy: that sum is the light through the window, blur or not).
+// What it reaches depends on the mosaic's sampling, not the solver: small.json (1.21 camera
+// pixels per projector pixel: 0.3 red samples per unknown) 27% median; default.json (2.9)
+// 9%; 6.25 (all channels native) 1.9%, below the 3%. Cost per point: tens of sparse
+// products of ~8 (K + 2m)^2 J non-zeros; memory: the camera's weights (8 bytes each: 7 MB for
+// small.json, 91 MB for default.json) and per-thread scratch.
+//
 // White balance multiplies channel c by gain[c]; with gain = reference / white (white: the
 // white pattern's image on the cover, averaged over the ROI's footprint; reference: the
 // cover's albedo), the result is Rd. A hand-given gain replaces that.
@@ -34,6 +61,7 @@
 #include <functional>
 #include <opencv2/core.hpp>
 
+#include "acquire/device.h"
 #include "acquire/patterns.h"
 #include "geometry/homography.h"
 #include "io/exr.h"
@@ -58,6 +86,24 @@ struct ExtractOptions {
   std::array<double, 3> white_balance{1, 1, 1};
   double pixel_pitch_mm = 0.1;
   std::size_t memory_budget = std::size_t(512) << 20;  // bytes of buffered output rows
+  // The camera model of the inversion (above). psf_sigma_px: the lens blur's sigma in camera
+  // pixels (rig.json's camera.psf_sigma_px; 0 = pixel box only). invert = false gives the
+  // plain resampled values.
+  bool invert = true;
+  double psf_sigma_px = 0;
+  // The mosaic the images were demosaiced from (the EXR's `cfa`): a channel whose own samples
+  // number at least native_density per unknown (J times its share of the mosaic, J = camera
+  // pixels per projector pixel) is fitted to the pixels that measured it, not to the
+  // demosaic's interpolation; a sparser one to every pixel of the demosaiced image.
+  // kMono: every pixel counts for every channel.
+  acquire::Cfa cfa = acquire::Cfa::kMono;
+  double native_density = 1.0;
+  // Scale each channel of a fitted response to the resampled response's sum (its energy).
+  bool keep_energy = true;
+  int margin = 2;            // m: ring of unknowns around the window, projector pixels
+  double tikhonov = 1e-2;    // lambda relative to mean(diag(A^T A))
+  int max_iterations = 300;  // CGLS iterations per response and channel
+  double tolerance = 1e-5;   // stop when ||A^T r - lambda x|| < tolerance ||A^T b||
   // False with a message for an even or non-positive K, supersample < 1, pitch <= 0.
   bool IsValid(std::string* error) const;
 };
@@ -67,6 +113,15 @@ struct ExtractStats {
   int valid = 0;         // of which measured (window inside the camera image)
   int images_read = 0;   // image reads (patterns times passes)
   int chunks = 0;        // row chunks buffered
+  // Inversion (zero with invert = false): CGLS iterations per response and channel, the most
+  // of any, how many stopped at max_iterations, and the median over responses of the fit's
+  // relative residual ||A x - b|| / ||b|| (about the image noise when the model fits).
+  double iterations_mean = 0;
+  int iterations_max = 0;
+  int unconverged = 0;
+  double residual_median = 0;
+  std::size_t model_weights = 0;  // non-zeros of the camera model A (8 bytes each)
+  std::array<bool, 3> native{};   // channels fitted to their own mosaic samples
 };
 
 // Returns the capture of one grid pattern (RGB, camera resolution). Throws what it throws.

@@ -23,6 +23,7 @@
 #include <array>
 #include <cstdint>
 #include <opencv2/core.hpp>
+#include <span>
 #include <vector>
 
 #include "util/types.h"
@@ -83,6 +84,16 @@ class CameraOptics {
   // Sum of camera pixel (x, y)'s weights: 1 where it sees only projector pixels, less where
   // part of its response falls outside the projector's image.
   double weight_sum(int x, int y) const;
+  // Camera pixel (x, y)'s weights: the projector pixels it sees (index y * projector.w + x,
+  // row-major) and their weights; the same entries image() sums.
+  std::span<const std::uint32_t> pixel_index(int x, int y) const {
+    const std::size_t p = std::size_t(y) * camera_.w + x;
+    return {index_.data() + start_[p], index_.data() + start_[p + 1]};
+  }
+  std::span<const float> pixel_weight(int x, int y) const {
+    const std::size_t p = std::size_t(y) * camera_.w + x;
+    return {weight_.data() + start_[p], weight_.data() + start_[p + 1]};
+  }
 
  private:
   Size camera_, projector_;
