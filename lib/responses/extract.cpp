@@ -113,8 +113,12 @@ class Inverter {
       if (opt.cfa != acquire::Cfa::kMono)
         for (int y = 0; y < 2; ++y)
           for (int x = 0; x < 2; ++x) share += acquire::cfa_channel(opt.cfa, x, y) == ch ? 0.25 : 0.0;
-      native_[ch] = opt.cfa != acquire::Cfa::kMono && j * share >= opt.native_density;
+      dense_[ch] = opt.cfa != acquire::Cfa::kMono && j * share >= opt.native_density;
     }
+    // Sparse red or blue samples are tied to green when coupling is on; then every channel is
+    // fitted to its own samples.
+    coupled_ = opt.cfa != acquire::Cfa::kMono && opt.coupling > 0 && (!dense_[0] || !dense_[2]);
+    for (int ch = 0; ch < 3; ++ch) native_[ch] = dense_[ch] || coupled_;
   }
   bool native(int c) const { return native_[c]; }
 
@@ -197,7 +201,17 @@ class Inverter {
     res->iterations = res->iteration_sum = 0;
     res->converged = true;
     double res_num = 0, res_den = 0;
-    for (int c = 0; c < 3; ++c) {
+    if (coupled_) {
+      solve_coupled(s, rows, unknowns, res);
+      apply(s.x, s.r, 0), apply(s.x, s.r, 1), apply(s.x, s.r, 2);
+      for (std::size_t r = 0; r < rows * 3; ++r)
+        if (s.use[r]) {
+          const double d = s.b[r] - s.r[r];
+          res_num += d * d;
+          res_den += s.b[r] * s.b[r];
+        }
+    }
+    for (int c = 0; c < 3 && !coupled_; ++c) {
       // lambda relative to the mean diagonal of A^T A (sum of squared weights / unknowns).
       double diag = 0;
       for (std::size_t r = 0; r < rows; ++r)
@@ -250,10 +264,13 @@ class Inverter {
     }
     res->residual = res_den > 0 ? std::sqrt(res_num / res_den) : 0;
     // The resampled window's sum is the light through it, whatever the blur (footprint
-    // averages of a radiance); the fit's may drift where the data are sparse or the demosaic's
-    // interpolation disagrees with the model. Keep the resampled sum, per channel.
+    // averages of a radiance); a fit to the demosaiced image drifts from it (by 9-23% at
+    // small.json), the demosaic's interpolation disagreeing with the model. Keep the resampled
+    // sum for those channels and for the sparse ones the coupling fills in.
     if (opt_.keep_energy)
       for (int c = 0; c < 3; ++c) {
+        // A dense channel's own samples determine its sum.
+        if (dense_[c]) continue;
         double fit = 0, ref = 0;
         for (int j = m; j < m + k; ++j)
           for (int i = m; i < m + k; ++i) {
@@ -274,10 +291,98 @@ class Inverter {
   }
 
  private:
+  // All channels at once, each on its own mosaic samples, tied by the prior that their shapes
+  // agree: min sum_c ||A_c x_c - b_c||^2 + lambda ||x||^2 + mu sum_{sparse c of R, B} ||rho_c x_c - x_G||^2,
+  // rho_c = E_G / E_c from the resampled sums (so the shapes, not the colours, are tied). CG on
+  // the normal equations (the operator is symmetric positive definite), warm-started.
+  void solve_coupled(Scratch& s, std::size_t rows, std::size_t unknowns, SolveResult* res) const {
+    const int k = opt_.kernel_size, m = opt_.margin, n = k + 2 * m;
+    double energy[3] = {0, 0, 0}, diag = 0;
+    for (int j = m; j < m + k; ++j)
+      for (int i = m; i < m + k; ++i)
+        for (int c = 0; c < 3; ++c) energy[c] += std::max(0.0f, s.warm[(std::size_t(j) * n + i) * 3 + c]);
+    double rho[3];
+    for (int c = 0; c < 3; ++c) rho[c] = energy[c] > 0 && energy[1] > 0 ? energy[1] / energy[c] : 1.0;
+    for (std::size_t r = 0; r < rows; ++r)
+      for (std::uint32_t e = s.start[r]; e < s.start[r + 1]; ++e) diag += double(s.w[e]) * s.w[e];
+    diag /= double(unknowns) * 3;  // the samples are shared by the three channels
+    const double lambda = opt_.tikhonov * diag, mu = opt_.coupling * diag;
+    // out = N v = A^T A v (masked) + lambda v + mu C^T C v.
+    std::vector<double>& av = s.q;
+    av.assign(rows * 3, 0);
+    auto normal = [&](const std::vector<double>& v, std::vector<double>& out) {
+      for (std::size_t r = 0; r < rows; ++r)
+        for (int c = 0; c < 3; ++c) {
+          if (!s.use[r * 3 + c]) continue;
+          double a = 0;
+          for (std::uint32_t e = s.start[r]; e < s.start[r + 1]; ++e) a += s.w[e] * v[s.col[e] * 3 + c];
+          av[r * 3 + c] = a;
+        }
+      std::fill(out.begin(), out.end(), 0.0);
+      for (std::size_t r = 0; r < rows; ++r)
+        for (int c = 0; c < 3; ++c)
+          if (s.use[r * 3 + c])
+            for (std::uint32_t e = s.start[r]; e < s.start[r + 1]; ++e) out[s.col[e] * 3 + c] += s.w[e] * av[r * 3 + c];
+      for (std::size_t u = 0; u < unknowns; ++u) {
+        double* o = &out[u * 3];
+        const double* x = &v[u * 3];
+        for (int c = 0; c < 3; ++c) o[c] += lambda * x[c];
+        for (int c : {0, 2}) {
+          if (dense_[c]) continue;
+          const double d = rho[c] * x[c] - x[1];
+          o[c] += mu * rho[c] * d;
+          o[1] -= mu * d;
+        }
+      }
+    };
+    const std::size_t len = unknowns * 3;
+    std::vector<double> atb(len, 0.0);
+    for (std::size_t r = 0; r < rows; ++r)
+      for (int c = 0; c < 3; ++c)
+        if (s.use[r * 3 + c])
+          for (std::uint32_t e = s.start[r]; e < s.start[r + 1]; ++e) atb[s.col[e] * 3 + c] += s.w[e] * s.b[r * 3 + c];
+    double norm_atb = 0;
+    for (double v : atb) norm_atb += v * v;
+    s.x.assign(s.warm.begin(), s.warm.end());
+    s.g.assign(len, 0);  // residual atb - N x
+    s.p.assign(len, 0);
+    std::vector<double> np(len);
+    normal(s.x, np);
+    double gamma = 0;
+    for (std::size_t u = 0; u < len; ++u) {
+      s.g[u] = atb[u] - np[u];
+      s.p[u] = s.g[u];
+      gamma += s.g[u] * s.g[u];
+    }
+    const double stop = opt_.tolerance * opt_.tolerance * norm_atb;
+    int it = 0;
+    while (gamma > stop && it < opt_.max_iterations) {
+      normal(s.p, np);
+      double delta = 0;
+      for (std::size_t u = 0; u < len; ++u) delta += s.p[u] * np[u];
+      if (!(delta > 0)) break;
+      const double alpha = gamma / delta;
+      double next = 0;
+      for (std::size_t u = 0; u < len; ++u) {
+        s.x[u] += alpha * s.p[u];
+        s.g[u] -= alpha * np[u];
+        next += s.g[u] * s.g[u];
+      }
+      const double beta = next / gamma;
+      gamma = next;
+      for (std::size_t u = 0; u < len; ++u) s.p[u] = s.g[u] + beta * s.p[u];
+      ++it;
+    }
+    res->converged = !(gamma > stop);
+    res->iterations = it;
+    res->iteration_sum = 3 * it;
+  }
+
   const geometry::Calibration& cal_;
   const ExtractOptions& opt_;
   sim::CameraOptics optics_;
-  std::array<bool, 3> native_{};
+  std::array<bool, 3> dense_{}, native_{};
+  bool coupled_ = false;
 };
 
 }  // namespace
@@ -300,6 +405,7 @@ bool ExtractOptions::IsValid(std::string* error) const {
   if (max_iterations < 1) return fail("max_iterations must be positive");
   if (!(tolerance > 0)) return fail("the tolerance must be positive");
   if (!(native_density >= 0)) return fail("native_density must be non-negative");
+  if (!(coupling >= 0) || !std::isfinite(coupling)) return fail("the coupling weight must be non-negative and finite");
   for (double g : white_balance)
     if (!(g > 0) || !std::isfinite(g)) return fail("white balance gains must be positive and finite");
   return true;

@@ -98,7 +98,13 @@ struct ExtractOptions {
   // kMono: every pixel counts for every channel.
   acquire::Cfa cfa = acquire::Cfa::kMono;
   double native_density = 1.0;
-  // Scale each channel of a fitted response to the resampled response's sum (its energy).
+  // > 0 (with cfa set) and red or blue sparser than native_density: every channel is fitted to
+  // its own samples, all three together, with the prior mu ||rho_c x_c - x_G||^2 (c: the
+  // sparse ones of R, B; rho_c = E_G / E_c from the resampled sums) tying their shapes to
+  // green's; mu = coupling * mean(diag(A^T A)). 0: channels independent.
+  double coupling = 1;
+  // Scale each channel sparser than native_density (fitted to the demosaiced image, or tied
+  // by the coupling) to the resampled response's sum (its energy).
   bool keep_energy = true;
   int margin = 2;            // m: ring of unknowns around the window, projector pixels
   double tikhonov = 1e-2;    // lambda relative to mean(diag(A^T A))
