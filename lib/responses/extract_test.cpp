@@ -1,118 +1,103 @@
 // extract_responses through the virtual rig against rig-sim truth: a sample of ground-truth
 // responses seen through small.json (noise on), captured with the crude HDR merge of
-// sim/crude_hdr.h (hdr-merge is not in yet), demosaiced, extracted with the true homography.
+// sim/crude_hdr.h (hdr-merge is not in yet), demosaiced, extracted with the true homography
+// (tests/support/extract_scene.h). bench/extract.cpp measures more cases.
 #include "responses/extract.h"
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
+#include <vector>
 
-#include "sim/crude_hdr.h"
-#include "sim/material.h"
-#include "sim/rig.h"
-#include "sim/truth.h"
-#include "sim/virtual_rig.h"
+#include "support/extract_scene.h"
 #include "util/error.h"
 
 namespace tl::responses {
 namespace {
 
 namespace fs = std::filesystem;
+using fixture::Scene;
+using fixture::SceneOptions;
 
-fs::path source_dir() {
-  const char* s = std::getenv("TL_SOURCE_DIR");
-  return s ? fs::path(s) : fs::path(__FILE__).parent_path().parent_path().parent_path();
-}
-
-struct Scene {
-  fs::path dir, truth;
-  acquire::PatternSet set;
-  geometry::Calibration cal;
-  std::map<std::string, exr::Image> images;  // grid captures and "white"
+// A 64 x 64 sample of `material` at projector (96, 64) of small.json (rotated 3 degrees,
+// scale 1.1, tilted; noise, gain and vignetting on), K = 15, spacing 15; `scale` replaces the
+// rig's (with a camera large enough to see the projector).
+struct Figures {
+  Comparison inverted, resampled;
+  ExtractStats stats;
 };
 
-// A 64 x 64 sample of `material` at projector (96, 64) of the small rig, K = 15, spacing 15.
-Scene capture(const std::string& material, const std::string& tag) {
+Figures extract(const std::string& material, double scale = 0) {
+  SceneOptions so;
+  so.material = material;
+  if (scale > 0)
+    so.edit = [scale](sim::RigOptions& r) {
+      r.geometry.scale = scale;
+      r.camera.resolution = {int(r.projector.resolution.w * scale * 1.15) + 8,
+                             int(r.projector.resolution.h * scale * 1.15) + 8};
+    };
   Scene s;
-  s.dir = fs::temp_directory_path() / ("tl-extract-" + tag + "-" + std::to_string(::getpid()));
-  fs::create_directories(s.dir);
-  sim::Material m = sim::load_material(source_dir() / "examples/materials" / (material + ".json"), "small");
-  m.width = m.height = 64;
-  s.truth = s.dir / "truth.h5";
-  sim::TruthOptions topt;
-  topt.origin_x = 96;
-  topt.origin_y = 64;
-  sim::write_truth(m, s.truth, topt);
-
-  sim::RigOptions rig_opt = sim::read_rig(source_dir() / "examples/rigs/small.json");
-  rig_opt.scene.responses = s.truth;
-  acquire::PatternOptions popt;
-  popt.projector = rig_opt.projector.resolution;
-  popt.roi = {96, 64, 64, 64};
-  popt.spacing = 15;
-  popt.dot_spacing = 13;
-  s.set = acquire::plan_patterns(popt);
-  sim::VirtualRig rig(rig_opt, 5);
-  s.cal = {rig.homography(), rig.inverse_homography(), rig_opt.projector.resolution,
-           rig_opt.camera.resolution};
-  rig.set_scene(sim::SceneKind::kCover);
-  const cv::Mat white = sim::capture_rate(rig, acquire::render_pattern(s.set, s.set.find("white")));
-  const cv::Mat black_cover = sim::capture_rate(rig, acquire::render_pattern(s.set, s.set.find("black")));
-  const cv::Mat flat = white - black_cover;
-  s.images["white"] = sim::flat_fielded_rgb(white, black_cover, flat, rig_opt.camera.cfa);
-  rig.set_scene(sim::SceneKind::kSample);
-  const cv::Mat black = sim::capture_rate(rig, acquire::render_pattern(s.set, s.set.find("black")));
-  for (const auto& p : s.set.patterns)
-    if (p.kind == acquire::PatternKind::kGrid)
-      s.images[p.id] = sim::flat_fielded_rgb(sim::capture_rate(rig, acquire::render_pattern(s.set, p)),
-                                             black, flat, rig_opt.camera.cfa);
-  return s;
-}
-
-Comparison extract_and_compare(Scene& s, std::size_t budget, ExtractStats* stats_out = nullptr) {
+  fixture::capture(so, s);
   ExtractOptions opt;
   opt.kernel_size = 15;
-  opt.memory_budget = budget;
-  // The cover's albedo (small.json: 0.8) is the reference white: responses come out as Rd.
-  const auto white = mean_white(s.images.at("white"), s.cal, s.set.roi);
-  opt.white_balance = white_balance_gains(white, {0.8, 0.8, 0.8});
-  const fs::path out = s.dir / "measured.h5";
-  {
-    Writer w(out, extract_info(s.set, opt));
-    const ExtractStats st = extract_responses(
-        s.set, s.cal, [&](const acquire::Pattern& p) { return s.images.at(p.id); }, w, opt);
-    if (stats_out) *stats_out = st;
-    w.commit();
-  }
-  return compare(Reader(out), Reader(s.truth));
-}
-
-void expect_close(const std::string& material) {
-  Scene s = capture(material, material);
-  ExtractStats st;
-  const Comparison c = extract_and_compare(s, std::size_t(512) << 20, &st);
-  std::printf("[ extract ] %s: %d points, relative error median %.4f p95 %.4f mean %.4f; "
-              "energy error median %.4f p95 %.4f\n",
-              material.c_str(), c.points, c.median, c.p95, c.mean, c.energy_median, c.energy_p95);
+  opt.psf_sigma_px = s.rig.camera.psf_sigma_px;
+  opt.cfa = s.rig.camera.cfa;
+  Figures f;
+  f.inverted = fixture::extract_and_compare(s, opt, &f.stats);
+  const Comparison& c = f.inverted;
+  ExtractOptions plain = opt;
+  plain.invert = false;
+  f.resampled = fixture::extract_and_compare(s, plain);
+  std::printf("[ extract ] %s, scale %.2f: %d points, relative error median %.4f p95 %.4f mean %.4f; "
+              "energy error median %.4f p95 %.4f; CGLS iterations mean %.1f max %d, %d unconverged, "
+              "residual median %.4f; resampled: median %.4f p95 %.4f\n",
+              material.c_str(), s.rig.geometry.scale, c.points, c.median, c.p95, c.mean, c.energy_median,
+              c.energy_p95, f.stats.iterations_mean, f.stats.iterations_max, f.stats.unconverged,
+              f.stats.residual_median, f.resampled.median, f.resampled.p95);
   EXPECT_EQ(c.points, 64 * 64);
+  EXPECT_EQ(f.stats.valid, 64 * 64);
+  EXPECT_EQ(f.stats.images_read, 225);
+  EXPECT_EQ(f.stats.unconverged, 0);
   // Energy (each response's sum) is preserved: radiometry, flat field, white balance and the
-  // footprint averaging are right. The per-response norm error is NOT yet at the issue's
-  // target (median < 3%): the camera (1.1 px per projector pixel, lens blur 0.5 px) blurs the
-  // lit pixel's peak, which resampling cannot undo; deconvolving with the known footprint
-  // model is the missing step. This bound guards against regressions only.
+  // footprint averaging are right, and the fit keeps the resampled sums.
   EXPECT_LT(c.energy_median, 0.03) << material;
   EXPECT_LT(c.energy_p95, 0.12) << material;
-  EXPECT_LT(c.median, 0.6) << material;
-  EXPECT_EQ(st.images_read, 225);
   // A budget of one row forces one chunk per row and re-reads; the result is the same.
-  const Comparison tight = extract_and_compare(s, 1);
+  opt.memory_budget = 1;
+  const Comparison tight = fixture::extract_and_compare(s, opt);
   EXPECT_DOUBLE_EQ(tight.median, c.median);
-  fs::remove_all(s.dir);
+  EXPECT_DOUBLE_EQ(tight.p95, c.p95);
+  return f;
 }
 
-TEST(ExtractResponses, MarbleThroughTheVirtualRig) { expect_close("marble"); }
-TEST(ExtractResponses, Checker4ThroughTheVirtualRig) { expect_close("checker4"); }
+// At small.json's 1.1 camera pixels per projector pixel the Bayer mosaic holds 0.3 red, 0.6
+// green and 0.3 blue samples per unknown: no channel is determined on its own, and the
+// issue's target (median < 3%, p95 < 8%) is NOT met here; the coupled fit (channels tied by
+// their shapes) reaches a third to a half of the resampling's error (median: marble 13.5%,
+// checker4 22.6%). These bounds guard against regressions.
+void expect_better(const std::string& material) {
+  const Figures f = extract(material);
+  EXPECT_TRUE(f.stats.native[0] && f.stats.native[1] && f.stats.native[2]);
+  EXPECT_LT(f.inverted.median, 0.25) << material;
+  EXPECT_LT(f.inverted.p95, 0.40) << material;
+  EXPECT_GT(f.resampled.median, 1.5 * f.inverted.median) << material;
+}
+
+TEST(ExtractResponses, MarbleThroughTheVirtualRig) { expect_better("marble"); }
+TEST(ExtractResponses, Checker4ThroughTheVirtualRig) { expect_better("checker4"); }
+
+// Where the mosaic samples every channel densely enough (scale 2.5: 1.6 red samples per
+// unknown) the independent fit of each channel to its own samples reaches the target.
+TEST(ExtractResponses, MeetsTheTargetWhereTheMosaicSuffices) {
+  const Figures f = extract("marble", 2.5);
+  EXPECT_TRUE(f.stats.native[0] && f.stats.native[1] && f.stats.native[2]);
+  EXPECT_LT(f.inverted.median, 0.03);
+  EXPECT_LT(f.inverted.p95, 0.08);
+  EXPECT_GT(f.resampled.median, 0.1);  // the camera's blur, which resampling keeps
+}
 
 TEST(ExtractResponses, RefusesKernelAboveSpacingAndIncompleteSets) {
   acquire::PatternOptions popt;
@@ -143,6 +128,17 @@ TEST(ExtractResponses, RefusesKernelAboveSpacingAndIncompleteSets) {
     }
   }
   EXPECT_THROW(white_balance_gains({1, 0, 1}, {1, 1, 1}), Error);
+  // The inversion's options are checked before anything is read.
+  for (auto edit : std::vector<std::function<void(ExtractOptions&)>>{
+           [](ExtractOptions& o) { o.psf_sigma_px = -1; }, [](ExtractOptions& o) { o.margin = -1; },
+           [](ExtractOptions& o) { o.tikhonov = NAN; }, [](ExtractOptions& o) { o.max_iterations = 0; },
+           [](ExtractOptions& o) { o.tolerance = 0; }}) {
+    ExtractOptions bad = opt;
+    edit(bad);
+    std::string why;
+    EXPECT_FALSE(bad.IsValid(&why));
+    EXPECT_THROW(extract_info(set, bad), Error) << why;
+  }
 }
 
 }  // namespace
