@@ -30,22 +30,27 @@
 //   unknowns  x: the (K + 2m)^2 projector pixels of the window and a ring of m pixels around
 //             it (which take the light of the neighbouring exit pixels; discarded after)
 //   data      b: every camera pixel whose response lies entirely on those pixels, times the
-//             gains; per channel either all of them (the demosaiced image) or, when the
-//             channel's own mosaic samples are at least native_density per unknown, only
-//             those (the demosaic's interpolation of a peak is not the model's)
+//             gains; per channel only the pixels that measured it (the demosaic's
+//             interpolation of a peak is not the model's), given the mosaic's layout `cfa`
 //   model     b_j = sum_i A_ji x_i, A_ji = integral of camera pixel j's response s over the
 //             footprint H(square i) (exact polygon clipping, erf of the cut Gaussian; built
 //             once for the whole camera, about 8 non-zeros per camera pixel)
 //   solve     min ||A x - b||^2 + lambda ||x||^2, lambda = tikhonov * mean(diag(A^T A)),
-//             by CGLS (conjugate gradients on the normal equations, never forming A^T A)
-//             warm-started from the resampled values, per colour channel; negative values
-//             (noise) are clipped to 0 and each channel is scaled to the resampled window's
-//             sum (keep_energy: that sum is the light through the window, blur or not).
-// What it reaches depends on the mosaic's sampling, not the solver: small.json (1.21 camera
-// pixels per projector pixel: 0.3 red samples per unknown) 27% median; default.json (2.9)
-// 9%; 6.25 (all channels native) 1.9%, below the 3%. Cost per point: tens of sparse
-// products of ~8 (K + 2m)^2 J non-zeros; memory: the camera's weights (8 bytes each: 7 MB for
-// small.json, 91 MB for default.json) and per-thread scratch.
+//             warm-started from the resampled values. A channel with at least native_density
+//             own samples per unknown (J times its share of the mosaic; J = camera pixels per
+//             projector pixel) is solved alone by CGLS (conjugate gradients on the normal
+//             equations, never forming A^T A). Sparser red or blue have fewer equations than
+//             unknowns: they are tied to green's shape by mu ||rho_c x_c - x_G||^2 (coupling)
+//             and the three are solved together by CG; without coupling (or cfa kMono) a
+//             sparse channel is fitted to every pixel of the demosaiced image instead.
+//             Negative values (noise) are clipped to 0, and each sparse channel is scaled to
+//             the resampled window's sum (keep_energy: that sum is the light through the
+//             window, blur or not).
+// What it reaches depends on the mosaic's sampling: marble, K = 15, median error per response
+// small.json (J = 1.21) 13.5%, default.json (J = 2.89) ~5.6%, J = 6.25 (every channel dense)
+// 1.9%, below the 3%. Cost per point: tens of sparse products of ~8 (K + 2m)^2 J
+// non-zeros; memory: the camera's weights (8 bytes each: 7 MB for small.json, 91 MB for
+// default.json) and per-thread scratch.
 //
 // White balance multiplies channel c by gain[c]; with gain = reference / white (white: the
 // white pattern's image on the cover, averaged over the ROI's footprint; reference: the
@@ -94,8 +99,9 @@ struct ExtractOptions {
   // The mosaic the images were demosaiced from (the EXR's `cfa`): a channel whose own samples
   // number at least native_density per unknown (J times its share of the mosaic, J = camera
   // pixels per projector pixel) is fitted to the pixels that measured it, not to the
-  // demosaic's interpolation; a sparser one to every pixel of the demosaiced image.
-  // kMono: every pixel counts for every channel.
+  // demosaic's interpolation; a sparser one is coupled (below) or, with coupling 0, fitted to
+  // every pixel of the demosaiced image. kMono (unknown layout): every pixel counts for every
+  // channel, no coupling; set it from the EXR to get the figures of docs/extract.md.
   acquire::Cfa cfa = acquire::Cfa::kMono;
   double native_density = 1.0;
   // > 0 (with cfa set) and red or blue sparser than native_density: every channel is fitted to
@@ -108,9 +114,10 @@ struct ExtractOptions {
   bool keep_energy = true;
   int margin = 2;            // m: ring of unknowns around the window, projector pixels
   double tikhonov = 1e-2;    // lambda relative to mean(diag(A^T A))
-  int max_iterations = 300;  // CGLS iterations per response and channel
+  int max_iterations = 300;  // CG(LS) iterations per response (and channel, uncoupled)
   double tolerance = 1e-5;   // stop when ||A^T r - lambda x|| < tolerance ||A^T b||
-  // False with a message for an even or non-positive K, supersample < 1, pitch <= 0.
+  // False with a message for an even or non-positive K, supersample < 1, pitch <= 0, or an
+  // inversion setting out of range (negative PSF, margin, weights; no iterations).
   bool IsValid(std::string* error) const;
 };
 
