@@ -29,7 +29,12 @@ MEMORY_MB ?= 512
 # Ground-truth responses.h5 of the same grid and K to compare with (the manifest's stats.truth).
 COMPARE ?=
 
-extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixel-pitch": $(PIXEL_PITCH), "reference": "$(ALBEDO)", "memory-mb": $(MEMORY_MB)}
+# The camera model the responses are fitted to (extract-responses --method invert): the lens
+# blur's sigma in camera pixels (a virtual rig's camera.psf_sigma_px; 0: the pixel box only).
+EXTRACT_METHOD ?= invert
+PSF_SIGMA ?= 0
+
+extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixel-pitch": $(PIXEL_PITCH), "reference": "$(ALBEDO)", "memory-mb": $(MEMORY_MB), "method": "$(EXTRACT_METHOD)", "psf-sigma": $(PSF_SIGMA)}
 $(call keep-params,extract)
 
 .PHONY: responses

@@ -2,15 +2,17 @@
 OUT ?= out/marble
 MATERIAL ?= $(EXAMPLE)/../materials/marble.json
 PRESET ?= small
-# The small virtual rig: a 256x192 projector seen by a 320x240 camera, rotated and tilted.
-RIG ?= $(EXAMPLE)/../rigs/small.json
-PROJECTOR ?= 256x192
+# The demo's virtual rig: a 104x80 projector seen by a 320x240 camera at ~2.5 camera pixels per
+# projector pixel, rotated and tilted; its lens blur (camera.psf_sigma_px) for the inversion.
+RIG ?= $(EXAMPLE)/../rigs/fine.json
+PROJECTOR ?= 104x80
+PSF_SIGMA ?= 0.5
 # The preset's 32 x 32 grid in the middle of the projector; grid spacing = kernel size K = 15.
-ROI ?= 112,80,32,32
+ROI ?= 36,24,32,32
 SPACING ?= 15
 KERNEL ?= 15
-DOT_ROI ?= 0,0,256,192
-DOT_SPACING ?= 24
+DOT_ROI ?= 0,0,104,80
+DOT_SPACING ?= 16
 DOT_SHIFTS ?= 2
 BLACK_CAPTURES ?= 16
 SETTLE ?= 0

@@ -261,6 +261,7 @@ exr::Image demosaic_image(const exr::Image& mosaic, const std::string& name, con
   rgb.attributes = mosaic.attributes;
   rgb.attributes.erase("cfa");
   rgb.attributes["demosaic"] = method_name(opt.method);
+  rgb.attributes["source_cfa"] = acquire::cfa_name(cfa);
   return rgb;
 }
 

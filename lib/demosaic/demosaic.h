@@ -62,7 +62,8 @@ void mosaic(const float* rgb, int width, int height, acquire::Cfa cfa, float* mo
 
 // Demosaics an EXR mosaic: one channel (Y) with a string attribute "cfa" (RGGB, BGGR, GRBG,
 // GBRG). The result is RGB with the mosaic's other attributes, "cfa" dropped (it no longer
-// describes the pixels) and "demosaic" set to the method's name. `name` names the image in
+// describes the pixels), "demosaic" set to the method's name and "source_cfa" to the layout
+// (so that later steps know which pixels each colour measured). `name` names the image in
 // errors (its file). Throws tl::Error, saying what to do, for a missing or unknown "cfa",
 // a mono layout, an image that is not one-channel, or one smaller than 2x2.
 exr::Image demosaic_image(const exr::Image& mosaic, const std::string& name,

@@ -98,6 +98,18 @@ int main(int argc, char** argv) {
                                 "Reference white R,G,B (or one value): the cover's albedo");
   auto* gains = tool.option("--gains", gains_text, "White balance gains R,G,B given by hand");
   tool.option("--truth", truth_path, "Ground-truth responses.h5 (rig-sim truth) to compare with");
+  std::string method = "invert", cfa_text = "auto";
+  tool.option("--method", method,
+              "invert: fit each response to the camera model (docs/extract.md); resample: the "
+              "footprint-averaged values only")
+      ->check(CLI::IsMember({"invert", "resample"}));
+  tool.option("--psf-sigma", opt.psf_sigma_px,
+              "Lens blur of the camera model, Gaussian sigma in camera pixels (0: pixel box only)");
+  tool.option("--cfa", cfa_text,
+              "Mosaic layout the captures were demosaiced from (auto: their source_cfa attribute)");
+  tool.option("--tikhonov", opt.tikhonov, "Regularisation weight of the inversion, relative");
+  tool.option("--coupling", opt.coupling,
+              "Weight tying sparse red and blue to green's shape in the inversion (0: independent)");
 
   return tool.run(argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
@@ -119,8 +131,19 @@ int main(int argc, char** argv) {
         io::read_manifest(patterns_path, "patterns"), patterns_path.string());
     const geometry::Calibration cal = geometry::read_calibration(homography_path);
     if (opt.kernel_size == 0) opt.kernel_size = default_kernel(set.spacing);
+    opt.invert = method == "invert";
     if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
     const std::vector<fs::path> images = grid_images(set, images_dir);
+    if (cfa_text != "auto") {
+      opt.cfa = acquire::parse_cfa(cfa_text);
+    } else {
+      const exr::Image first = exr::read(images.front());
+      const auto it = first.attributes.find("source_cfa");
+      opt.cfa = it == first.attributes.end() ? acquire::Cfa::kMono : acquire::parse_cfa(it->second);
+      if (opt.invert && opt.cfa == acquire::Cfa::kMono)
+        tool.note("note: " + images.front().string() +
+                  " records no source_cfa; the inversion fits every pixel to every channel (pass --cfa)");
+    }
 
     io::Manifest m = tool.manifest("responses/1");
     m.add_input(patterns_path);
@@ -180,6 +203,13 @@ int main(int argc, char** argv) {
                  {"energy_min", emin},
                  {"energy_mean", n ? esum / double(n) : 0.0},
                  {"energy_max", emax}};
+    m.stats()["inversion"] = {{"method", method},
+                              {"cfa", acquire::cfa_name(opt.cfa)},
+                              {"iterations_mean", st.iterations_mean},
+                              {"iterations_max", st.iterations_max},
+                              {"unconverged", st.unconverged},
+                              {"residual_median", st.residual_median},
+                              {"native", {st.native[0], st.native[1], st.native[2]}}};
     std::string line = out.string() + ": " + std::to_string(info.width) + "x" +
                        std::to_string(info.height) + " responses (K=" +
                        std::to_string(info.kernel_size) + "), " + std::to_string(st.valid) + " measured";
