@@ -56,6 +56,7 @@ exr::Image flat_fielded_rgb(const cv::Mat& rate, const cv::Mat& black, const cv:
     }
   exr::Image out(w, h, 3);
   demosaic::demosaic(mosaic.data(), w, h, cfa, out.pixels.data());
+  out.attributes["source_cfa"] = acquire::cfa_name(cfa);  // as demosaic_image records it
   return out;
 }
 

@@ -56,7 +56,7 @@ at_most() {
   validate rgb.exr.json
   run tl-test-fixture exr-info rgb.exr
   assert_success
-  assert_output "$(printf '64x48x3\ndemosaic=malvar')"
+  assert_output "$(printf '64x48x3\ndemosaic=malvar\nsource_cfa=RGGB')"
   at_most "$(interior_error truth.exr rgb.exr)" 1e-5
   run /usr/bin/python3 - <<'PY'
 import json
