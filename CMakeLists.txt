@@ -33,6 +33,8 @@ pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
 pkg_check_modules(XCB REQUIRED IMPORTED_TARGET xcb)
 find_package(Ceres 2 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+# pagmo2: the GA (sga), cmaes and de that svd-ga searches its transformation with.
+find_package(pagmo REQUIRED)
 set(HDF5_PREFER_PARALLEL OFF)
 find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(GTest REQUIRED)
@@ -51,7 +53,7 @@ target_compile_definitions(translucent PUBLIC ${HDF5_DEFINITIONS})
 target_link_libraries(translucent PUBLIC
   ${HDF5_C_LIBRARIES} OpenEXR::OpenEXR ${OpenCV_LIBS} Eigen3::Eigen
   nlohmann_json::nlohmann_json CLI11::CLI11 OpenSSL::Crypto OpenMP::OpenMP_CXX Ceres::ceres
-  PkgConfig::OPENBLAS)
+  PkgConfig::OPENBLAS Pagmo::pagmo)
 # Aravis and xcb headers stay inside lib/acquire's .cpp files.
 target_link_libraries(translucent PRIVATE PkgConfig::ARAVIS PkgConfig::XCB)
 

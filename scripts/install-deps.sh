@@ -13,6 +13,7 @@ packages=(
   libhdf5-dev hdf5-tools
   nlohmann-json3-dev
   libceres-dev libeigen3-dev
+  libpagmo-dev
   libopenblas-openmp-dev
   libcli11-dev
   libssl-dev

@@ -5,6 +5,7 @@
 #include "factor/model.h"
 #include "factor/nmf_model.h"
 #include "factor/responses_model.h"
+#include "factor/svdga_model.h"
 #include "factor/tsvd.h"
 #include "io/h5.h"
 #include "util/error.h"
@@ -23,10 +24,11 @@ std::unique_ptr<Model> load_model(const std::filesystem::path& path) {
   }
   if (schema == "responses/1") return std::make_unique<ResponsesModel>(path);
   if (schema == "model-nmf/1") return load_nmf_model(path);
+  if (schema == "model-svdga/1") return load_svdga_model(path);
   if (schema == "model-tsvd/1") return load_tsvd_model(path);
   if (schema.rfind("model-", 0) == 0)
     throw Error(
-        name + " is a " + schema + " file; this build reads responses/1, model-nmf/1 and model-tsvd/1 models",
+        name + " is a " + schema + " file; this build reads responses/1, model-nmf/1, model-svdga/1 and model-tsvd/1 models",
         "use a translucent build that includes the tool which wrote it");
   throw Error(name + " is a " + schema + " file, not a model", models);
 }
