@@ -178,14 +178,20 @@ RankFit fit_rank(std::span<const float> A, std::size_t M, std::size_t n, int ter
     Eigen::MatrixXd Zd(n, b);
     for (std::size_t i = 0; i < n; ++i)
       for (std::size_t j = 0; j < b; ++j) Zd(i, j) = Z[i * b + j];
-    Eigen::HouseholderQR<Eigen::MatrixXd> qr(Zd);
-    V = qr.householderQ() * Eigen::MatrixXd::Identity(n, b);
-    // |R_jj| -> sigma_j^2 as the block converges.
-    const Eigen::VectorXd r = qr.matrixQR().diagonal().cwiseAbs().cwiseSqrt();
+    // Ritz values of A^T A on the block (sorted, so rotations inside the block of nearly equal
+    // singular values do not look like change) decide convergence.
+    const Eigen::MatrixXd H = V.transpose() * Zd;
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> ritz(0.5 * (H + H.transpose()),
+                                                        Eigen::EigenvaluesOnly);
+    V = thin_q(Zd);
+    const Eigen::VectorXd& lambda = ritz.eigenvalues();  // ascending
     double change = 0;
-    for (int j = 0; j < terms; ++j) change = std::max(change, std::abs(r(j) - prev[j]));
-    for (int j = 0; j < terms; ++j) prev[j] = r(j);
-    if (r(0) == 0 || change <= opt.tolerance * r(0)) break;
+    for (int j = 0; j < terms; ++j) {
+      const double sj = std::sqrt(std::max(0.0, lambda(Eigen::Index(b) - 1 - j)));
+      change = std::max(change, std::abs(sj - prev[j]));
+      prev[j] = sj;
+    }
+    if (prev[0] == 0 || change <= opt.tolerance * prev[0]) break;
   }
   out.iterations = std::min(out.iterations, opt.max_iterations);
   // Rayleigh-Ritz: A V = Q R, R = U S W^T gives A ~ (Q U) S (V W)^T.
@@ -238,6 +244,7 @@ double SvdGaEvaluator::fit_channel(const Transform& t, int c, RankFit* keep) {
     forward_row(coef, std::span(work_.data() + i * n, n));
   }
   RankFit fit = fit_rank(work_, M, n, terms_, opt_, &basis_[c]);
+  iterations_ += fit.iterations;
   std::vector<float> G(std::size_t(terms_) * n);  // s_j v_j
   for (int j = 0; j < terms_; ++j)
     for (std::size_t k = 0; k < n; ++k) G[j * n + k] = float(fit.s[j]) * fit.v[j * n + k];

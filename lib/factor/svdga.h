@@ -80,6 +80,8 @@ class SvdGaEvaluator {
   // The model itself (f over the whole grid, 0 at unmeasured points) and its RMSE.
   SvdGaModelData model(const Transform& t);
   std::int64_t evaluations() const { return evaluations_; }
+  // Block iterations of every channel's fits so far (the cost beside the transforms).
+  std::int64_t iterations() const { return iterations_; }
 
  private:
   double fit_channel(const Transform& t, int c, RankFit* keep);
@@ -88,7 +90,7 @@ class SvdGaEvaluator {
   RankOptions opt_;
   std::array<std::vector<double>, 3> basis_;
   std::vector<float> work_, recon_;
-  std::int64_t evaluations_ = 0;
+  std::int64_t evaluations_ = 0, iterations_ = 0;
 };
 
 // RMSE of the same chromosome with an exact, full SVD (Eigen BDCSVD, double) of each
