@@ -106,12 +106,18 @@ TEST(Model, RowsRethrowsTheFirstFailingPoint) {
 
 TEST_F(ModelTest, LoadModelNamesTheKindItCannotRead) {
   {
+    h5::File f = h5::File::create(dir_ / "future.h5");
+    f.set("schema", "model-future/1");
+  }
+  EXPECT_THAT(error_message([&] { load_model(dir_ / "future.h5"); }),
+              HasSubstr("future.h5' is a model-future/1 file; this build reads responses/1, "
+                        "model-nmf/1, model-svdga/1 and model-tsvd/1 models"));
+  {
     h5::File f = h5::File::create(dir_ / "svdga.h5");
     f.set("schema", "model-svdga/1");
   }
-  EXPECT_THAT(error_message([&] { load_model(dir_ / "svdga.h5"); }),
-              HasSubstr("svdga.h5' is a model-svdga/1 file; this build reads responses/1, "
-                        "model-nmf/1 and model-tsvd/1 models"));
+  // model-svdga/1 goes to its reader too.
+  EXPECT_THAT(error_message([&] { load_model(dir_ / "svdga.h5"); }), HasSubstr("width"));
   {
     h5::File f = h5::File::create(dir_ / "nmf.h5");
     f.set("schema", "model-nmf/1");
