@@ -3,6 +3,7 @@
 #
 #   cluster         -> $(FACTOR)/clusters.h5        basis materials and their kernels g_c
 #   nmf             -> $(FACTOR)/model-nmf.h5       Rd ~ (F H) .* G, weighted NMF
+#   svd-ga          -> $(FACTOR)/model-svdga.h5     Kurt et al.: GA-tuned transform + rank-K SVD
 #   tsvd            -> $(FACTOR)/model-tsvd.h5      the plain truncated SVD at nmf's storage
 #   sss-eval        -> $(FACTOR)/eval/<model>.exr   against the measured responses
 #                      $(FACTOR)/eval/<model>-truth.exr   and against ground truth (TRUTH set)
@@ -36,6 +37,13 @@ NMF_ITERATIONS ?= 100
 NMF_TOLERANCE ?= 0.0001
 NMF_EPS ?= 0.0001
 
+# svd-ga: K rank-1 terms per channel under transform ID (0..3) tuned by a pagmo2 algorithm.
+SVDGA_TERMS ?= 5
+SVDGA_TRANSFORM ?= 3
+SVDGA_ALGORITHM ?= sga
+SVDGA_POPULATION ?= 30
+SVDGA_GENERATIONS ?= 30
+SVDGA_STALL ?= 8
 # Textures in half precision (export-textures --half): yes or no.
 TEXTURES_HALF ?= yes
 # A projector-space image to relight the measured and the modelled sample with (PNG/EXR).
@@ -43,12 +51,13 @@ RELIGHT_IMAGE ?= $(if $(wildcard $(OUT)/patterns/patterns.json),$(OUT)/patterns/
 
 cluster_params = {"clusters": $(CLUSTERS), "kernel": "$(CLUSTER_KERNEL)", "eps": $(CLUSTER_EPS), "seed": $(SEED)}
 nmf_params = {"terms": $(TERMS), "iterations": $(NMF_ITERATIONS), "tolerance": $(NMF_TOLERANCE), "eps": $(NMF_EPS), "seed": $(SEED)}
-$(foreach step,cluster nmf,$(call keep-params,$(step)))
+svdga_params = {"terms": $(SVDGA_TERMS), "transform": $(SVDGA_TRANSFORM), "algorithm": "$(SVDGA_ALGORITHM)", "population": $(SVDGA_POPULATION), "generations": $(SVDGA_GENERATIONS), "stall": $(SVDGA_STALL), "seed": $(SEED)}
+$(foreach step,cluster nmf svdga,$(call keep-params,$(step)))
 
 # Every model is evaluated, relit and reported; the TEXTURED ones also become textures
 # (tsvd is a baseline, not a renderer's model).
-MODELS := nmf tsvd
-TEXTURED := nmf
+MODELS := nmf svdga tsvd
+TEXTURED := nmf svdga
 model_file = $(FACTOR)/model-$1.h5
 
 .PHONY: factor textures relight report
@@ -66,6 +75,11 @@ $(FACTOR)/clusters.h5: $(RESPONSES) $(PARAMS)/cluster.json $(BIN)/cluster
 
 $(FACTOR)/model-nmf.h5: $(RESPONSES) $(FACTOR)/clusters.h5 $(PARAMS)/nmf.json $(BIN)/nmf
 	$(BIN)/nmf --params $(PARAMS)/nmf.json $< --clusters $(FACTOR)/clusters.h5 -o $@ --overwrite $(PROGRESS)
+	@touch $@
+
+$(FACTOR)/model-svdga.h5: $(RESPONSES) $(PARAMS)/svdga.json $(BIN)/svd-ga
+	@mkdir -p $(@D)
+	$(BIN)/svd-ga --params $(PARAMS)/svdga.json $< -o $@ --overwrite $(PROGRESS)
 	@touch $@
 
 $(FACTOR)/model-tsvd.h5: $(RESPONSES) $(FACTOR)/model-nmf.h5 $(BIN)/tsvd
@@ -98,7 +112,9 @@ $(FACTOR)/relight/%.exr: $(FACTOR)/model-%.h5 $(FACTOR)/relight/measured.exr $(B
 	@touch $@
 
 EVALS := $(foreach m,$(MODELS),$(FACTOR)/eval/$(m).exr $(if $(TRUTH),$(FACTOR)/eval/$(m)-truth.exr))
-report_method = --method $1 $(call model_file,$1) $(FACTOR)/eval/$1.exr $(if $(TRUTH),$(FACTOR)/eval/$1-truth.exr)
+# The report names each model by its method (svd-ga's files say svdga).
+report_name = $(if $(filter svdga,$1),svd-ga,$1)
+report_method = --method $(call report_name,$1) $(call model_file,$1) $(FACTOR)/eval/$1.exr $(if $(TRUTH),$(FACTOR)/eval/$1-truth.exr)
 
 $(OUT)/report.json: $(EVALS) $(HOMOGRAPHY) $(RESPONSES) $(BIN)/sss-report
 	$(BIN)/sss-report $(if $(HOMOGRAPHY),--homography $(HOMOGRAPHY)) --responses $(RESPONSES) \

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "factor/svdga_model.h"
 #include "io/h5.h"
 #include "io/hash.h"
 #include "util/error.h"
@@ -125,6 +126,39 @@ TextureSet separable_textures(const responses::Info& info, const SeparableTerms&
   return set;
 }
 
+namespace {
+
+// How a renderer undoes svd-ga's transform T = forward(R') (docs/svd-ga.md), per channel c and
+// offset d, with the model's genes by name.
+io::Json svdga_inverse(const factor::Transform& t) {
+  static const char* formulas[] = {
+      "R' = T",
+      "R' = a_s[c] * (exp(T) - 1)",
+      "R' = a_s * (exp(T) - a_d)",
+      "|d| <= range[c]: R' = T * max[c]; otherwise R' = a_s[c] * max[c] * (exp(T) - 1)"};
+  io::Json j = {{"id", "ID" + std::to_string(t.id)}, {"formula", formulas[t.id]}};
+  const std::vector<std::string> names = factor::Transform::gene_names(t.id);
+  io::Json genes = io::Json::object();
+  for (std::size_t k = 0; k < names.size() && k < t.genes.size(); ++k) genes[names[k]] = t.genes[k];
+  j["genes"] = genes;
+  if (t.id == 3) j["max"] = t.channel_max;
+  j["d"] = "offset (dx, dy) in projector pixels; |d| = sqrt(dx^2 + dy^2)";
+  return j;
+}
+
+TextureSet svdga_textures(const fs::path& path) {
+  const factor::SvdGaModelData m = factor::read_svdga_model(path);
+  SeparableTerms t;
+  t.terms = m.terms;
+  t.s.assign(m.s.begin(), m.s.end());
+  t.f = m.f;
+  t.v = m.v;
+  t.inverse = svdga_inverse(m.transform);
+  return separable_textures(m.info, t);
+}
+
+}  // namespace
+
 TextureSet model_textures(const fs::path& path) {
   const std::string name = quote(path.string());
   std::string schema;
@@ -136,12 +170,13 @@ TextureSet model_textures(const fs::path& path) {
     schema = file.get_string("schema");
   }
   if (schema == "model-nmf/1") return nmf_textures(factor::read_nmf_model(path));
+  if (schema == "model-svdga/1") return svdga_textures(path);
   if (schema == "responses/1")
     throw Error(name + " holds measured responses, not a compact model",
                 "factor it first (cluster, nmf) and export the model; relight and sss-eval "
                 "take responses as they are");
   if (schema.rfind("model-", 0) == 0)
-    throw Error(name + " is a " + schema + " file; this build exports model-nmf/1 textures",
+    throw Error(name + " is a " + schema + " file; this build exports model-nmf/1 and model-svdga/1 textures",
                 "use a translucent build whose export-textures reads " + schema);
   throw Error(name + " is a " + schema + " file, not a model",
               "pass a model-nmf.h5 or model-svdga.h5");

@@ -77,7 +77,7 @@ TextureSet separable_textures(const responses::Info& info, const SeparableTerms&
 
 // ---- Any model ----
 
-// The textures of the model file `path` by its kind: model-nmf/1 here; a responses.h5 is
+// The textures of the model file `path` by its kind: model-nmf/1 or model-svdga/1; a responses.h5 is
 // refused (it is measured data, not a compact model). tl::Error naming the file otherwise.
 TextureSet model_textures(const fs::path& path);
 

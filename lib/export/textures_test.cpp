@@ -8,6 +8,7 @@
 #include <functional>
 
 #include "factor/responses_model.h"
+#include "factor/svdga_model.h"
 #include "factor/test_responses.h"
 #include "io/manifest.h"
 #include "util/error.h"
@@ -256,6 +257,44 @@ TEST_F(TexturesTest, AnEvaluationOfAnotherModelIsRefused) {
   EXPECT_THAT(
       error_message([&] { evaluation_map(dir_ / "errors.exr", dir_ / "m.h5", grid(5, 4, 3)); }),
       HasSubstr("is 4x4 with 1 channels, the grid 5x4"));
+}
+
+}  // namespace
+}  // namespace tl::textures
+
+namespace tl::textures {
+namespace {
+
+TEST_F(TexturesTest, SvdGaModelFileBecomesItsTermsAndTheInverseTransform) {
+  factor::SvdGaModelData m;
+  m.info = grid(6, 5, 3);
+  m.terms = 2;
+  m.transform.id = 1;
+  m.transform.genes = {0.5, 0.25, 2.0};
+  const std::size_t n = m.points(), k2 = 9;
+  Rng rng(3);
+  m.f.resize(3 * 2 * n);
+  m.v.resize(3 * 2 * k2);
+  m.s = {2.0, 1.0, 3.0, 1.5, 4.0, 0.5};
+  for (auto& x : m.f) x = float(rng.uniform());
+  for (auto& x : m.v) x = float(rng.uniform());
+  m.valid.assign(n, 1);
+  m.algorithm = "none";
+  const fs::path path = dir_ / "model-svdga.h5";
+  factor::write_svdga_model(path, m);
+
+  const TextureSet s = model_textures(path);
+  EXPECT_EQ(s.method, "svd-ga");
+  // f_1 of point (4, 3), green: s[G][1] f[G][1][i].
+  const Texture& f1 = find(s, "f", 1);
+  const std::size_t i = 3 * 6 + 4;
+  EXPECT_NEAR(f1.image.pixels[i * 3 + 1], 1.5f * m.f[(1 * 2 + 1) * n + i], 1e-6);
+  const Texture& v0 = find(s, "v", 0);
+  EXPECT_NEAR(v0.image.pixels[4 * 3 + 2], m.v[(2 * 2 + 0) * k2 + 4], 1e-6);
+  const io::Json& inv = s.rd["inverse"];
+  EXPECT_EQ(inv["id"], "ID1");
+  EXPECT_THAT(inv["formula"].get<std::string>(), HasSubstr("exp(T) - 1"));
+  EXPECT_EQ(inv["genes"].size(), 3u);
 }
 
 }  // namespace

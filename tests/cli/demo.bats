@@ -39,7 +39,8 @@ mtimes() {
     sss-info --verify "$f" > /dev/null || { echo "corrupt: $f"; false; }
   done
 
-  validate out/report.json out/factor/textures/nmf/material.json
+  validate out/report.json out/factor/textures/nmf/material.json out/factor/textures/svdga/material.json
+  [[ $(jq -r '[.methods[].name] | join(",")' out/report.json) == "nmf,svd-ga,tsvd" ]] || false
   r=out/report.json
   median=$(jq -r '.acquisition.responses_vs_truth.median' $r)
   nmf_avg=$(jq -r '.methods[] | select(.name == "nmf") | .rel_error.avg' $r)
