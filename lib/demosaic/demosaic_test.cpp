@@ -549,7 +549,7 @@ TEST(Demosaic, RefusesWhatIsNotABayerMosaic) {
             std::string::npos);
 }
 
-TEST(DemosaicImage, KeepsAttributesButCfaAndNamesTheMethod) {
+TEST(DemosaicImage, KeepsAttributesButCfaNamesTheMethodAndTheSourceLayout) {
   const Rgb truth = natural_image(20, 14, 2);
   exr::Image in(truth.w, truth.h, 1);
   in.pixels = mosaic_of(truth, Cfa::kGBRG);
@@ -559,7 +559,8 @@ TEST(DemosaicImage, KeepsAttributesButCfaAndNamesTheMethod) {
   EXPECT_EQ(out.width, truth.w);
   EXPECT_EQ(out.height, truth.h);
   EXPECT_EQ(out.attributes, (std::map<std::string, std::string>{{"camera", "virtual rig"},
-                                                                 {"demosaic", "bilinear"}}));
+                                                                 {"demosaic", "bilinear"},
+                                                                 {"source_cfa", "GBRG"}}));
   EXPECT_EQ(out.pixels, run(in.pixels, truth.w, truth.h, Cfa::kGBRG, Method::kBilinear).px);
 }
 
