@@ -106,12 +106,7 @@ io::CommitResult write_nmf_model(const std::filesystem::path& path, const NmfMod
     f.set("iterations", m.iterations());
     f.set("tolerance", m.tolerance);
     f.set("kernel_mode", m.kernel_mode);
-    f.set("width", in.width);
-    f.set("height", in.height);
-    f.set("kernel_size", in.kernel_size);
-    f.set("roi", std::vector<std::int64_t>{in.roi.x, in.roi.y, in.roi.w, in.roi.h});
-    f.set("pixel_pitch_mm", in.pixel_pitch_mm);
-    f.set("white_balance", std::vector<double>(in.white_balance.begin(), in.white_balance.end()));
+    responses::write_info(f, in);
     const std::size_t n = m.points(), t = m.terms, k = in.kernel_size;
     auto F = f.create_dataset("/F", h5::DType::kFloat32, {3, n, t});
     F.write_all<float>(m.F);
@@ -143,20 +138,8 @@ NmfModelData read_nmf_model(const std::filesystem::path& path) {
   if (!f.has("schema") || f.get_string("schema") != kSchema)
     throw Error(name + " is not an nmf model (no schema attribute \"model-nmf/1\")", hint);
   NmfModelData m;
-  responses::Info& in = m.info;
-  in.width = static_cast<int>(f.get_int("width"));
-  in.height = static_cast<int>(f.get_int("height"));
-  in.kernel_size = static_cast<int>(f.get_int("kernel_size"));
-  const auto roi = f.get_ints("roi");
-  if (roi.size() != 4) throw Error(name + ": attribute 'roi' must hold 4 numbers", hint);
-  in.roi = {int(roi[0]), int(roi[1]), int(roi[2]), int(roi[3])};
-  in.pixel_pitch_mm = f.get_double("pixel_pitch_mm");
-  if (f.has("white_balance")) {
-    const auto wb = f.get_doubles("white_balance");
-    if (wb.size() != 3) throw Error(name + ": attribute 'white_balance' must hold 3 numbers", hint);
-    for (int c = 0; c < 3; ++c) in.white_balance[c] = wb[c];
-  }
-  if (std::string why; !in.IsValid(&why)) throw Error(name + ": " + why, hint);
+  m.info = responses::read_info(f, name, hint, /*white_balance_optional=*/true);
+  const responses::Info& in = m.info;
   m.terms = static_cast<int>(f.get_int("terms"));
   m.clusters = static_cast<int>(f.get_int("clusters"));
   if (m.terms < 1 || m.clusters < 1)

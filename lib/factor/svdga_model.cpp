@@ -96,13 +96,7 @@ io::CommitResult write_svdga_model(const std::filesystem::path& path, const SvdG
     file.set("seed", std::to_string(m.seed));  // decimal: every 64-bit seed exactly
     file.set("evaluations", m.evaluations);
     file.set("rmse", m.rmse);
-    file.set("width", in.width);
-    file.set("height", in.height);
-    file.set("kernel_size", in.kernel_size);
-    file.set("roi", std::vector<std::int64_t>{in.roi.x, in.roi.y, in.roi.w, in.roi.h});
-    file.set("pixel_pitch_mm", in.pixel_pitch_mm);
-    file.set("white_balance",
-             std::vector<double>(in.white_balance.begin(), in.white_balance.end()));
+    responses::write_info(file, in);
     const std::size_t t = m.terms, n = m.points(), k2 = in.window();
     auto f = file.create_dataset("/f", h5::DType::kFloat32, {3, t, n});
     f.write_all<float>(m.f);
@@ -143,18 +137,8 @@ SvdGaModelData read_svdga_model(const std::filesystem::path& path) {
   if (!file.has("schema") || file.get_string("schema") != kSchema)
     throw Error(name + " is not an svd-ga model (no schema attribute \"model-svdga/1\")", hint);
   SvdGaModelData m;
-  responses::Info& in = m.info;
-  in.width = static_cast<int>(file.get_int("width"));
-  in.height = static_cast<int>(file.get_int("height"));
-  in.kernel_size = static_cast<int>(file.get_int("kernel_size"));
-  const auto roi = file.get_ints("roi");
-  if (roi.size() != 4) throw Error(name + ": attribute 'roi' must hold 4 numbers", hint);
-  in.roi = {int(roi[0]), int(roi[1]), int(roi[2]), int(roi[3])};
-  in.pixel_pitch_mm = file.get_double("pixel_pitch_mm");
-  const auto wb = file.get_doubles("white_balance");
-  if (wb.size() != 3) throw Error(name + ": attribute 'white_balance' must hold 3 numbers", hint);
-  for (int c = 0; c < 3; ++c) in.white_balance[c] = wb[c];
-  if (std::string why; !in.IsValid(&why)) throw Error(name + ": " + why, hint);
+  m.info = responses::read_info(file, name, hint);
+  const responses::Info& in = m.info;
   m.terms = static_cast<int>(file.get_int("terms"));
   if (m.terms < 1 || std::size_t(m.terms) > in.window())
     throw Error(name + ": attribute 'terms' must be 1..K*K", hint);

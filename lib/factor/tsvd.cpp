@@ -233,12 +233,7 @@ io::CommitResult write_tsvd_model(const std::filesystem::path& path, const TsvdM
     f.set("schema", kSchema);
     f.set("rank", m.rank);
     f.set("captured", std::vector<double>(m.captured.begin(), m.captured.end()));
-    f.set("width", in.width);
-    f.set("height", in.height);
-    f.set("kernel_size", in.kernel_size);
-    f.set("roi", std::vector<std::int64_t>{in.roi.x, in.roi.y, in.roi.w, in.roi.h});
-    f.set("pixel_pitch_mm", in.pixel_pitch_mm);
-    f.set("white_balance", std::vector<double>(in.white_balance.begin(), in.white_balance.end()));
+    responses::write_info(f, in);
     const std::size_t n = m.points(), r = m.rank, k = in.kernel_size;
     auto U = f.create_dataset("/U", h5::DType::kFloat32, {3, n, r});
     U.write_all<float>(m.U);
@@ -260,18 +255,8 @@ TsvdModelData read_tsvd_model(const std::filesystem::path& path) {
   if (!f.has("schema") || f.get_string("schema") != kSchema)
     throw Error(name + " is not a tsvd model (no schema attribute \"model-tsvd/1\")", hint);
   TsvdModelData m;
-  responses::Info& in = m.info;
-  in.width = static_cast<int>(f.get_int("width"));
-  in.height = static_cast<int>(f.get_int("height"));
-  in.kernel_size = static_cast<int>(f.get_int("kernel_size"));
-  const auto roi = f.get_ints("roi");
-  if (roi.size() != 4) throw Error(name + ": attribute 'roi' must hold 4 numbers", hint);
-  in.roi = {int(roi[0]), int(roi[1]), int(roi[2]), int(roi[3])};
-  in.pixel_pitch_mm = f.get_double("pixel_pitch_mm");
-  const auto wb = f.get_doubles("white_balance");
-  if (wb.size() != 3) throw Error(name + ": attribute 'white_balance' must hold 3 numbers", hint);
-  for (int c = 0; c < 3; ++c) in.white_balance[c] = wb[c];
-  if (std::string why; !in.IsValid(&why)) throw Error(name + ": " + why, hint);
+  m.info = responses::read_info(f, name, hint);
+  const responses::Info& in = m.info;
   m.rank = static_cast<int>(f.get_int("rank"));
   const std::size_t n = m.points(), kk = in.window();
   if (m.rank < 1 || std::size_t(m.rank) > std::min(n, kk))

@@ -37,18 +37,40 @@ bool Info::IsValid(std::string* error) const {
   return true;
 }
 
+void write_info(h5::File& file, const Info& info) {
+  file.set("width", info.width);
+  file.set("height", info.height);
+  file.set("kernel_size", info.kernel_size);
+  file.set("roi", std::vector<std::int64_t>{info.roi.x, info.roi.y, info.roi.w, info.roi.h});
+  file.set("pixel_pitch_mm", info.pixel_pitch_mm);
+  file.set("white_balance", std::vector<double>(info.white_balance.begin(), info.white_balance.end()));
+}
+
+Info read_info(const h5::File& file, const std::string& name, const std::string& hint,
+               bool white_balance_optional) {
+  Info in;
+  in.width = static_cast<int>(file.get_int("width"));
+  in.height = static_cast<int>(file.get_int("height"));
+  in.kernel_size = static_cast<int>(file.get_int("kernel_size"));
+  const auto roi = file.get_ints("roi");
+  if (roi.size() != 4) throw Error(name + ": attribute 'roi' must hold 4 numbers", hint);
+  in.roi = {int(roi[0]), int(roi[1]), int(roi[2]), int(roi[3])};
+  in.pixel_pitch_mm = file.get_double("pixel_pitch_mm");
+  if (!white_balance_optional || file.has("white_balance")) {
+    const auto wb = file.get_doubles("white_balance");
+    if (wb.size() != 3) throw Error(name + ": attribute 'white_balance' must hold 3 numbers", hint);
+    for (int c = 0; c < 3; ++c) in.white_balance[c] = wb[c];
+  }
+  if (std::string why; !in.IsValid(&why)) throw Error(name + ": " + why, hint);
+  return in;
+}
+
 Writer::Writer(const fs::path& path, const Info& info) : info_(info), out_(path) {
   if (std::string why; !info.IsValid(&why))
     throw Error("cannot write " + quote(path.string()) + ": " + why);
   file_ = std::make_unique<h5::File>(h5::File::create(out_.temp_path()));
   file_->set("schema", kSchema);
-  file_->set("kernel_size", info.kernel_size);
-  file_->set("width", info.width);
-  file_->set("height", info.height);
-  file_->set("roi", std::vector<std::int64_t>{info.roi.x, info.roi.y, info.roi.w, info.roi.h});
-  file_->set("pixel_pitch_mm", info.pixel_pitch_mm);
-  file_->set("white_balance", std::vector<double>(info.white_balance.begin(),
-                                                  info.white_balance.end()));
+  write_info(*file_, info);
   // Chunks of one grid row, not compressed: responses are smooth-but-dense floats that deflate
   // shrinks by only 22% (299 -> 231 MB for the paper-size marble) while doubling the time to
   // write them (bench/truth: 7.5 s uncompressed, 16.8 s at level 1, on 2 busy cores).
@@ -106,17 +128,7 @@ Reader::Reader(const fs::path& path) : path_(path), file_(h5::File::open(path)) 
   const std::string hint = "pass a responses.h5 written by extract-responses or rig-sim truth";
   if (!file_.has("schema") || file_.get_string("schema") != kSchema)
     throw Error(name + " is not a responses file (no schema attribute \"responses/1\")", hint);
-  info_.kernel_size = static_cast<int>(file_.get_int("kernel_size"));
-  info_.width = static_cast<int>(file_.get_int("width"));
-  info_.height = static_cast<int>(file_.get_int("height"));
-  const auto roi = file_.get_ints("roi");
-  if (roi.size() != 4) throw Error(name + ": attribute 'roi' must hold 4 numbers", hint);
-  info_.roi = {int(roi[0]), int(roi[1]), int(roi[2]), int(roi[3])};
-  info_.pixel_pitch_mm = file_.get_double("pixel_pitch_mm");
-  const auto wb = file_.get_doubles("white_balance");
-  if (wb.size() != 3) throw Error(name + ": attribute 'white_balance' must hold 3 numbers", hint);
-  for (int c = 0; c < 3; ++c) info_.white_balance[c] = wb[c];
-  if (std::string why; !info_.IsValid(&why)) throw Error(name + ": " + why, hint);
+  info_ = read_info(file_, name, hint);
   file_.dataset("/responses").require(h5::DType::kFloat32, responses_shape(info_));
   file_.dataset("/valid").require(h5::DType::kUInt8,
                                   {std::size_t(info_.height), std::size_t(info_.width)});

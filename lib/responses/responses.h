@@ -57,6 +57,14 @@ inline std::size_t window_index(int kernel_size, int dx, int dy, int c) {
 
 // Writes responses.h5 row block by row block to an atomic temporary; commit() moves it into
 // place. Rows may come in any order but every row must be written once before commit().
+// The grid attributes every file that stands for responses carries (responses/1 and every
+// model-*/1): width, height, kernel_size, roi, pixel_pitch_mm, white_balance.
+void write_info(h5::File& file, const Info& info);
+// Reads them back; tl::Error "`name`: <what>" with `hint` for a malformed or invalid one. A
+// missing white_balance is an error unless `white_balance_optional` (then {1, 1, 1}).
+Info read_info(const h5::File& file, const std::string& name, const std::string& hint,
+               bool white_balance_optional = false);
+
 class Writer {
  public:
   Writer(const fs::path& path, const Info& info);
