@@ -22,7 +22,7 @@
 #include <opencv2/imgproc.hpp>
 #include <vector>
 
-#include "acquire/device.h"
+#include "camera/cfa.h"
 #include "demosaic/demosaic.h"
 #include "util/rng.h"
 
@@ -87,12 +87,12 @@ int main() {
   const std::vector<Case> cases = {
       {"malvar (float)",
        [&] {
-         demosaic::demosaic(mosaic.data(), kWidth, kHeight, acquire::Cfa::kRGGB, rgb.data(),
+         demosaic::demosaic(mosaic.data(), kWidth, kHeight, camera::Cfa::kRGGB, rgb.data(),
                             {demosaic::Method::kMalvar});
        }},
       {"bilinear (float)",
        [&] {
-         demosaic::demosaic(mosaic.data(), kWidth, kHeight, acquire::Cfa::kRGGB, rgb.data(),
+         demosaic::demosaic(mosaic.data(), kWidth, kHeight, camera::Cfa::kRGGB, rgb.data(),
                             {demosaic::Method::kBilinear});
        }},
       {"opencv BayerBG2RGB (uint16)",

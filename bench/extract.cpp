@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
       tl::responses::ExtractOptions opt;
       opt.kernel_size = so.kernel_size;
       opt.invert = method == "invert";
-      opt.psf_sigma_px = std::stod(get("model_psf", std::to_string(s.rig.camera.psf_sigma_px)));
+      opt.psf = camera::Psf{std::stod(get("model_psf", std::to_string(s.rig.camera.psf_sigma_px))), 0, 0, 0};
       opt.tikhonov = std::stod(tikhonov);
       opt.margin = std::stoi(get("margin", "2"));
       if (get("cfa", "1") == "1") opt.cfa = s.rig.camera.cfa;
@@ -121,7 +121,7 @@ int main(int argc, char** argv) {
       if (opt.invert)
         std::printf(" | model psf %.2f, tikhonov %g, coupling %g, margin %d: CG iterations mean %.1f max %d, %d unconverged, "
                     "residual median %.4f, %zu weights, native RGB %d%d%d",
-                    opt.psf_sigma_px, opt.tikhonov, opt.coupling, opt.margin, st.iterations_mean, st.iterations_max,
+                    opt.psf.sigma_px, opt.tikhonov, opt.coupling, opt.margin, st.iterations_mean, st.iterations_max,
                     st.unconverged, st.residual_median, st.model_weights, st.native[0], st.native[1], st.native[2]);
       std::printf("\n");
     }

@@ -52,23 +52,23 @@ using GPtr = std::unique_ptr<T, GObjectUnref<T>>;
 // What a pixel format means for the raw data: mosaic layout and significant bits.
 struct Layout {
   ArvPixelFormat format;
-  Cfa cfa;
+  camera::Cfa cfa;
   int bits;
 };
 
 // Unpacked formats only: one pixel per 1 or 2 bytes. Packed 10/12-bit formats are refused
 // rather than unpacked by hand.
 constexpr Layout kLayouts[] = {
-    {ARV_PIXEL_FORMAT_MONO_8, Cfa::kMono, 8},       {ARV_PIXEL_FORMAT_MONO_10, Cfa::kMono, 10},
-    {ARV_PIXEL_FORMAT_MONO_12, Cfa::kMono, 12},     {ARV_PIXEL_FORMAT_MONO_16, Cfa::kMono, 16},
-    {ARV_PIXEL_FORMAT_BAYER_RG_8, Cfa::kRGGB, 8},   {ARV_PIXEL_FORMAT_BAYER_BG_8, Cfa::kBGGR, 8},
-    {ARV_PIXEL_FORMAT_BAYER_GR_8, Cfa::kGRBG, 8},   {ARV_PIXEL_FORMAT_BAYER_GB_8, Cfa::kGBRG, 8},
-    {ARV_PIXEL_FORMAT_BAYER_RG_10, Cfa::kRGGB, 10}, {ARV_PIXEL_FORMAT_BAYER_BG_10, Cfa::kBGGR, 10},
-    {ARV_PIXEL_FORMAT_BAYER_GR_10, Cfa::kGRBG, 10}, {ARV_PIXEL_FORMAT_BAYER_GB_10, Cfa::kGBRG, 10},
-    {ARV_PIXEL_FORMAT_BAYER_RG_12, Cfa::kRGGB, 12}, {ARV_PIXEL_FORMAT_BAYER_BG_12, Cfa::kBGGR, 12},
-    {ARV_PIXEL_FORMAT_BAYER_GR_12, Cfa::kGRBG, 12}, {ARV_PIXEL_FORMAT_BAYER_GB_12, Cfa::kGBRG, 12},
-    {ARV_PIXEL_FORMAT_BAYER_RG_16, Cfa::kRGGB, 16}, {ARV_PIXEL_FORMAT_BAYER_BG_16, Cfa::kBGGR, 16},
-    {ARV_PIXEL_FORMAT_BAYER_GR_16, Cfa::kGRBG, 16}, {ARV_PIXEL_FORMAT_BAYER_GB_16, Cfa::kGBRG, 16},
+    {ARV_PIXEL_FORMAT_MONO_8, camera::Cfa::kMono, 8},       {ARV_PIXEL_FORMAT_MONO_10, camera::Cfa::kMono, 10},
+    {ARV_PIXEL_FORMAT_MONO_12, camera::Cfa::kMono, 12},     {ARV_PIXEL_FORMAT_MONO_16, camera::Cfa::kMono, 16},
+    {ARV_PIXEL_FORMAT_BAYER_RG_8, camera::Cfa::kRGGB, 8},   {ARV_PIXEL_FORMAT_BAYER_BG_8, camera::Cfa::kBGGR, 8},
+    {ARV_PIXEL_FORMAT_BAYER_GR_8, camera::Cfa::kGRBG, 8},   {ARV_PIXEL_FORMAT_BAYER_GB_8, camera::Cfa::kGBRG, 8},
+    {ARV_PIXEL_FORMAT_BAYER_RG_10, camera::Cfa::kRGGB, 10}, {ARV_PIXEL_FORMAT_BAYER_BG_10, camera::Cfa::kBGGR, 10},
+    {ARV_PIXEL_FORMAT_BAYER_GR_10, camera::Cfa::kGRBG, 10}, {ARV_PIXEL_FORMAT_BAYER_GB_10, camera::Cfa::kGBRG, 10},
+    {ARV_PIXEL_FORMAT_BAYER_RG_12, camera::Cfa::kRGGB, 12}, {ARV_PIXEL_FORMAT_BAYER_BG_12, camera::Cfa::kBGGR, 12},
+    {ARV_PIXEL_FORMAT_BAYER_GR_12, camera::Cfa::kGRBG, 12}, {ARV_PIXEL_FORMAT_BAYER_GB_12, camera::Cfa::kGBRG, 12},
+    {ARV_PIXEL_FORMAT_BAYER_RG_16, camera::Cfa::kRGGB, 16}, {ARV_PIXEL_FORMAT_BAYER_BG_16, camera::Cfa::kBGGR, 16},
+    {ARV_PIXEL_FORMAT_BAYER_GR_16, camera::Cfa::kGRBG, 16}, {ARV_PIXEL_FORMAT_BAYER_GB_16, camera::Cfa::kGBRG, 16},
 };
 
 const Layout* find_layout(ArvPixelFormat f) {
@@ -384,7 +384,7 @@ void AravisCamera::Impl::choose_pixel_format() {
     // The deepest Bayer format, else the deepest mono one: most bits for the HDR fit.
     for (const auto& [name, f] : offered) {
       const Layout* l = find_layout(f);
-      auto rank = [](const Layout* x) { return (x->cfa != Cfa::kMono ? 100 : 0) + x->bits; };
+      auto rank = [](const Layout* x) { return (x->cfa != camera::Cfa::kMono ? 100 : 0) + x->bits; };
       if (!pick || rank(l) > rank(pick)) pick = l;
     }
     if (!pick)
@@ -414,7 +414,7 @@ void AravisCamera::Impl::set_region() {
       if (!*e) arv_camera_get_height_bounds(cam, &lo, &hmax, e);
     });
     want = {0, 0, wmax, hmax};
-  } else if (layout->cfa != Cfa::kMono && (want.x % 2 || want.y % 2)) {
+  } else if (layout->cfa != camera::Cfa::kMono && (want.x % 2 || want.y % 2)) {
     throw Error("ROI " + to_string(want) + " starts at an odd pixel",
                 "use even offsets with Bayer formats, so the mosaic keeps the layout its "
                 "pixel format names");
@@ -559,7 +559,7 @@ std::string AravisCamera::model() const {
 std::string AravisCamera::serial() const {
   return impl_->serial;
 }
-Cfa AravisCamera::cfa() const {
+camera::Cfa AravisCamera::cfa() const {
   return impl_->layout->cfa;
 }
 int AravisCamera::bit_depth() const {

@@ -84,7 +84,7 @@ class AravisCamera : public Camera {
 
   std::string model() const override;   // "<DeviceVendorName> <DeviceModelName>"
   std::string serial() const override;  // DeviceSerialNumber (DeviceID on older cameras)
-  Cfa cfa() const override;
+  camera::Cfa cfa() const override;
   int bit_depth() const override;
   Size resolution() const override;
   // Throws tl::Error for an exposure outside the camera's range or when the camera does not

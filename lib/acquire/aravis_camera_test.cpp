@@ -81,7 +81,7 @@ class StallingCamera : public Camera {
   }
   std::string model() const override { return inner_.model(); }
   std::string serial() const override { return inner_.serial(); }
-  Cfa cfa() const override { return inner_.cfa(); }
+  camera::Cfa cfa() const override { return inner_.cfa(); }
   int bit_depth() const override { return inner_.bit_depth(); }
   Size resolution() const override { return inner_.resolution(); }
   void set_exposure(double s) override { inner_.set_exposure(s); }
@@ -119,7 +119,7 @@ TEST_F(AravisFake, OpensByIdAndReadsIdentity) {
   EXPECT_EQ(cam.model(), "Aravis Fake");
   EXPECT_EQ(cam.serial(), fake_->serial());
   EXPECT_EQ(cam.pixel_format(), "BayerGR8");
-  EXPECT_EQ(cam.cfa(), Cfa::kGRBG);
+  EXPECT_EQ(cam.cfa(), camera::Cfa::kGRBG);
   EXPECT_EQ(cam.bit_depth(), 8);
   EXPECT_EQ(cam.resolution(), (Size{64, 48}));
 }
@@ -142,7 +142,7 @@ TEST_F(AravisFake, PixelFormatsAndRoi) {
     // No format asked: the deepest Bayer one it offers (the fake camera has only 8-bit ones).
     AravisOptions o = small("");
     AravisCamera cam(fake_->id(), o);
-    EXPECT_NE(cam.cfa(), Cfa::kMono);
+    EXPECT_NE(cam.cfa(), camera::Cfa::kMono);
     EXPECT_EQ(cam.bit_depth(), 8);
     EXPECT_TRUE(contains(cam.pixel_format(), "Bayer")) << cam.pixel_format();
   }
@@ -161,7 +161,7 @@ TEST_F(AravisFake, PixelFormatsAndRoi) {
   {
     // 16-bit data, little-endian on the wire.
     AravisCamera cam(fake_->id(), small("Mono16"));
-    EXPECT_EQ(cam.cfa(), Cfa::kMono);
+    EXPECT_EQ(cam.cfa(), camera::Cfa::kMono);
     EXPECT_EQ(cam.bit_depth(), 16);
     cam.set_exposure(0.1);
     const Frame f = cam.grab();
@@ -215,7 +215,7 @@ TEST_F(AravisFake, CapturesABracketEndToEnd) {
   const long periods[] = {1, 2, 4, 8, 16, 32, 60};
   for (std::size_t i = 0; i < 7; ++i) EXPECT_NEAR(b.frames[i].exposure_s, periods[i] / 30.0, 1e-6);
   EXPECT_EQ(b.retries, 0);
-  EXPECT_EQ(b.cfa, Cfa::kRGGB);
+  EXPECT_EQ(b.cfa, camera::Cfa::kRGGB);
   EXPECT_EQ(b.camera_model, "Aravis Fake");
   EXPECT_EQ(b.camera_serial, fake_->serial());
   expect_intact(b);

@@ -22,7 +22,7 @@ class ScriptedCamera : public Camera {
 
   std::string model() const override { return "Scripted"; }
   std::string serial() const override { return "S1"; }
-  Cfa cfa() const override { return Cfa::kGBRG; }
+  camera::Cfa cfa() const override { return camera::Cfa::kGBRG; }
   int bit_depth() const override { return 12; }
   Size resolution() const override { return {6, 4}; }
   void set_exposure(double s) override {
@@ -154,7 +154,7 @@ TEST(CaptureBracket, ShowsThePatternThenGrabsOneFramePerExposure) {
   for (std::size_t i = 0; i < b.frames.size(); ++i)
     EXPECT_NEAR(b.frames[i].exposure_s, cam.exposures_set[i], 1e-6);
   EXPECT_EQ(b.retries, 0);
-  EXPECT_EQ(b.cfa, Cfa::kGBRG);
+  EXPECT_EQ(b.cfa, camera::Cfa::kGBRG);
   EXPECT_EQ(b.bit_depth, 12);
   EXPECT_EQ(b.camera_model, "Scripted");
   EXPECT_EQ(b.camera_serial, "S1");

@@ -11,20 +11,11 @@
 #include <string>
 #include <vector>
 
+#include "camera/cfa.h"
 #include "util/error.h"
 #include "util/types.h"
 
 namespace tl::acquire {
-
-// Colour filter array layout, named by the colours of the top-left 2x2 block read row by row
-// (the camera vendors' naming; OpenCV's Bayer codes name the second row instead).
-enum class Cfa { kRGGB, kBGGR, kGRBG, kGBRG, kMono };
-
-const char* cfa_name(Cfa c);  // "RGGB", ..., "mono"
-// Throws tl::Error for anything else, naming the text.
-Cfa parse_cfa(const std::string& name);
-// Colour (0 = R, 1 = G, 2 = B) of the pixel at (x, y); kMono gives 1.
-int cfa_channel(Cfa c, int x, int y);
 
 // One raw frame as the sensor delivered it.
 struct Frame {
@@ -47,7 +38,7 @@ class Camera {
   virtual ~Camera() = default;
   virtual std::string model() const = 0;
   virtual std::string serial() const = 0;
-  virtual Cfa cfa() const = 0;
+  virtual camera::Cfa cfa() const = 0;
   virtual int bit_depth() const = 0;
   virtual Size resolution() const = 0;
   // Sets the exposure; the camera may round it (exposure() tells what it will use).

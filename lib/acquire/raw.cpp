@@ -44,7 +44,7 @@ io::CommitResult write_raw(const std::filesystem::path& path, const RawBracket& 
   {
     h5::File f = h5::File::create(out.temp_path());
     f.set("schema", kSchema);
-    f.set("cfa", cfa_name(b.cfa));
+    f.set("cfa", camera::cfa_name(b.cfa));
     f.set("bit_depth", b.bit_depth);
     f.set("camera_model", b.camera_model);
     f.set("camera_serial", b.camera_serial);
@@ -76,7 +76,7 @@ RawBracket read_raw(const std::filesystem::path& path) {
     throw Error(name + " is not a raw bracket (no schema attribute \"raw/1\")", hint);
   RawBracket b;
   try {
-    b.cfa = parse_cfa(f.get_string("cfa"));
+    b.cfa = camera::parse_cfa(f.get_string("cfa"));
   } catch (const Error& e) {
     throw Error(name + ": " + e.what(), e.hint());
   }

@@ -19,7 +19,7 @@
 namespace tl::acquire {
 
 struct RawBracket {
-  Cfa cfa = Cfa::kRGGB;
+  camera::Cfa cfa = camera::Cfa::kRGGB;
   int bit_depth = 0;
   std::string camera_model, camera_serial, pattern;
   int retries = 0;

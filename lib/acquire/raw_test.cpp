@@ -12,7 +12,7 @@ namespace fs = std::filesystem;
 
 RawBracket bracket(int e, int w, int h) {
   RawBracket b;
-  b.cfa = Cfa::kGRBG;
+  b.cfa = camera::Cfa::kGRBG;
   b.bit_depth = 10;
   b.camera_model = "model";
   b.camera_serial = "42";
@@ -43,7 +43,7 @@ TEST_F(RawTest, RoundTrips) {
   const RawBracket b = bracket(3, 6, 4);
   write_raw(dir_ / "r.h5", b);
   const RawBracket r = read_raw(dir_ / "r.h5");
-  EXPECT_EQ(r.cfa, Cfa::kGRBG);
+  EXPECT_EQ(r.cfa, camera::Cfa::kGRBG);
   EXPECT_EQ(r.bit_depth, 10);
   EXPECT_EQ(r.pattern, "grid-03-04");
   ASSERT_EQ(r.frames.size(), 3u);

@@ -20,7 +20,7 @@
 namespace tl::demosaic {
 namespace {
 
-using acquire::Cfa;
+using camera::Cfa;
 
 // `mask` ? a : b for an all-ones or all-zeros mask, on the bits. Written so because a float
 // ?: lets the compiler move each side's arithmetic into a branch, which it then may not
@@ -105,8 +105,8 @@ struct RowPhase {
 };
 
 RowPhase row_phase(Cfa cfa, int y) {
-  const int c0 = acquire::cfa_channel(cfa, 0, y);
-  return c0 == 1 ? RowPhase{acquire::cfa_channel(cfa, 1, y), 1} : RowPhase{c0, 0};
+  const int c0 = camera::cfa_channel(cfa, 0, y);
+  return c0 == 1 ? RowPhase{camera::cfa_channel(cfa, 1, y), 1} : RowPhase{c0, 0};
 }
 
 // Columns whose 5x5 window leaves the image: every tap mirrored.
@@ -209,8 +209,8 @@ void mosaic(const float* rgb, int width, int height, Cfa cfa, float* mosaic) {
     throw Error("cannot mosaic through a mono layout", "use RGGB, BGGR, GRBG or GBRG");
 #pragma omp parallel for schedule(static)
   for (int y = 0; y < height; ++y) {
-    const int even = acquire::cfa_channel(cfa, 0, y);
-    const int odd = acquire::cfa_channel(cfa, 1, y);
+    const int even = camera::cfa_channel(cfa, 0, y);
+    const int odd = camera::cfa_channel(cfa, 1, y);
     const float* in = rgb + std::size_t(y) * width * 3;
     float* out = mosaic + std::size_t(y) * width;
     for (int x = 0; x < width; ++x) out[x] = in[std::size_t(x) * 3 + ((x & 1) ? odd : even)];
@@ -233,7 +233,7 @@ Cfa mosaic_layout(const exr::Image& mosaic, const std::string& name) {
                 "block, row by row)");
   Cfa cfa;
   try {
-    cfa = acquire::parse_cfa(it->second);
+    cfa = camera::parse_cfa(it->second);
   } catch (const Error&) {
     throw Error(what + " has an unknown 'cfa' attribute " + quote(it->second),
                 "it must be RGGB, BGGR, GRBG or GBRG (the colours of the top-left 2x2 block, "
@@ -261,7 +261,7 @@ exr::Image demosaic_image(const exr::Image& mosaic, const std::string& name, con
   rgb.attributes = mosaic.attributes;
   rgb.attributes.erase("cfa");
   rgb.attributes["demosaic"] = method_name(opt.method);
-  rgb.attributes["source_cfa"] = acquire::cfa_name(cfa);
+  rgb.attributes["source_cfa"] = camera::cfa_name(cfa);
   return rgb;
 }
 

@@ -9,7 +9,7 @@
 //
 // Layout: mosaic and output are row-major, top row first, `width * height` values for the
 // mosaic and `width * height * 3` interleaved (RGBRGB...) for the output. The CFA layout
-// names the top-left 2x2 block row by row (acquire::Cfa). Borders are mirrored without
+// names the top-left 2x2 block row by row (camera::Cfa). Borders are mirrored without
 // repeating the edge pixel (reflect-101: x = -1 reads x = 1, x = width reads width - 2);
 // mirroring by an even period keeps the Bayer phase, so the mirrored samples are samples of
 // the right colour and a uniform colour is reconstructed exactly up to the edges.
@@ -22,7 +22,7 @@
 
 #include <string>
 
-#include "acquire/device.h"
+#include "camera/cfa.h"
 #include "io/exr.h"
 #include "util/progress.h"
 
@@ -50,7 +50,7 @@ struct Options {
 //   [in]  progress  told the fraction of rows done; returning false throws tl::Cancelled
 // Rows are shared among the OpenMP threads; the result does not depend on their number.
 // Throws tl::Error for a size below 2x2 or a mono layout.
-void demosaic(const float* mosaic, int width, int height, acquire::Cfa cfa, float* rgb,
+void demosaic(const float* mosaic, int width, int height, camera::Cfa cfa, float* rgb,
               const Options& opt = {}, const Progress& progress = {});
 
 // The inverse direction, as a camera's colour filter array does it: keeps at each pixel the
@@ -58,7 +58,7 @@ void demosaic(const float* mosaic, int width, int height, acquire::Cfa cfa, floa
 //   [in]  rgb     width * height * 3 floats, interleaved RGB
 //   [out] mosaic  width * height floats, row-major; must not overlap `rgb`
 // Throws tl::Error for a mono layout or a size below 1x1.
-void mosaic(const float* rgb, int width, int height, acquire::Cfa cfa, float* mosaic);
+void mosaic(const float* rgb, int width, int height, camera::Cfa cfa, float* mosaic);
 
 // Demosaics an EXR mosaic: one channel (Y) with a string attribute "cfa" (RGGB, BGGR, GRBG,
 // GBRG). The result is RGB with the mosaic's other attributes, "cfa" dropped (it no longer
@@ -71,6 +71,6 @@ exr::Image demosaic_image(const exr::Image& mosaic, const std::string& name,
 
 // The layout recorded in an EXR mosaic's "cfa" attribute, with the same checks (and errors)
 // as demosaic_image.
-acquire::Cfa mosaic_layout(const exr::Image& mosaic, const std::string& name);
+camera::Cfa mosaic_layout(const exr::Image& mosaic, const std::string& name);
 
 }  // namespace tl::demosaic

@@ -18,7 +18,7 @@
 namespace tl::demosaic {
 namespace {
 
-using acquire::Cfa;
+using camera::Cfa;
 
 constexpr Cfa kLayouts[] = {Cfa::kRGGB, Cfa::kBGGR, Cfa::kGRBG, Cfa::kGBRG};
 constexpr Method kMethods[] = {Method::kMalvar, Method::kBilinear};
@@ -99,7 +99,7 @@ Rgb reference(const std::vector<float>& m, int w, int h, Cfa cfa, Method method)
   Rgb out(w, h);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
-      const int own = acquire::cfa_channel(cfa, x, y);
+      const int own = camera::cfa_channel(cfa, x, y);
       for (int c = 0; c < 3; ++c) {
         if (c == own) {
           out.at(x, y, c) = m[std::size_t(y) * w + x];
@@ -107,7 +107,7 @@ Rgb reference(const std::vector<float>& m, int w, int h, Cfa cfa, Method method)
         }
         const float(*k)[5];
         if (own == 1)
-          k = acquire::cfa_channel(cfa, x + 1, y) == c ? (malvar ? kMalvarRow : kBilinearRow)
+          k = camera::cfa_channel(cfa, x + 1, y) == c ? (malvar ? kMalvarRow : kBilinearRow)
                                                        : (malvar ? kMalvarColumn : kBilinearColumn);
         else
           k = c == 1 ? (malvar ? kMalvarG : kBilinearG)
@@ -255,7 +255,7 @@ TEST(Demosaic, EveryLayoutReturnsTheCfaSamplesUnchanged) {
       const Rgb out = run(m, w, h, cfa, method);
       for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x) {
-          const int c = acquire::cfa_channel(cfa, x, y);
+          const int c = camera::cfa_channel(cfa, x, y);
           ASSERT_EQ(out.at(x, y, c), rgb.at(x, y, c)) << where(cfa, method, x, y, c);
           ASSERT_EQ(out.at(x, y, c), m[std::size_t(y) * w + x]);
         }

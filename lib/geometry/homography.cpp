@@ -14,6 +14,8 @@
 
 namespace tl::geometry {
 
+using camera::apply;
+
 namespace {
 
 using Complex = std::complex<double>;
@@ -131,21 +133,30 @@ cv::Matx33d normalised(const cv::Mat& h) {
   return m * (1.0 / m(2, 2));
 }
 
-// Reprojection error of one correspondence in camera pixels, with the homography acting on
-// normalised coordinates (conditioning): x_cam = Tc^-1 Hn Tp x_proj, residual scaled back.
+// Reprojection error of one correspondence in camera pixels: the homography acts on
+// normalised coordinates (conditioning), x = Tc^-1 Hn Tp x_proj, and the lens bends the result
+// (camera/lens.h): r = distort(x) - x_cam. p is Tp x_proj; the camera normaliser Tc is the
+// scale s and centroid m.
 struct Reprojection {
-  Reprojection(cv::Point2d p, cv::Point2d c, double cam_scale) : p_(p), c_(c), s_(cam_scale) {}
+  Reprojection(cv::Point2d p, cv::Point2d c, double cam_scale, cv::Point2d cam_mean, const camera::LensFrame& f)
+      : p_(p), c_(c), s_(cam_scale), m_(cam_mean), f_(f) {}
   template <class T>
-  bool operator()(const T* h, T* r) const {
+  bool operator()(const T* h, const T* lens, T* r) const {
     const T x = h[0] * p_.x + h[1] * p_.y + h[2];
     const T y = h[3] * p_.x + h[4] * p_.y + h[5];
     const T w = h[6] * p_.x + h[7] * p_.y + T(1);
-    r[0] = (x / w - c_.x) / s_;
-    r[1] = (y / w - c_.y) / s_;
+    const T ux = ((x / w) / s_ + m_.x - f_.cx) / f_.scale;
+    const T uy = ((y / w) / s_ + m_.y - f_.cy) / f_.scale;
+    T dx, dy;
+    camera::distort_normalised(lens, ux, uy, &dx, &dy);
+    r[0] = f_.cx + f_.scale * dx - c_.x;
+    r[1] = f_.cy + f_.scale * dy - c_.y;
     return true;
   }
   cv::Point2d p_, c_;
   double s_;
+  cv::Point2d m_;
+  camera::LensFrame f_;
 };
 
 // Similarity normalisation (Hartley): centroid to the origin, mean distance sqrt(2).
@@ -177,27 +188,6 @@ void check_not_collinear(const std::vector<cv::Point2d>& ps) {
 }
 
 }  // namespace
-
-cv::Point2d apply(const cv::Matx33d& h, cv::Point2d p) {
-  const double w = h(2, 0) * p.x + h(2, 1) * p.y + h(2, 2);
-  return {(h(0, 0) * p.x + h(0, 1) * p.y + h(0, 2)) / w, (h(1, 0) * p.x + h(1, 1) * p.y + h(1, 2)) / w};
-}
-
-MappingError compare_mappings(const cv::Matx33d& fitted, const cv::Matx33d& truth, Rect roi, int steps) {
-  MappingError e;
-  double sum = 0;
-  for (int j = 0; j <= steps; ++j)
-    for (int i = 0; i <= steps; ++i) {
-      const cv::Point2d p(roi.x + (roi.w - 1) * double(i) / steps, roi.y + (roi.h - 1) * double(j) / steps);
-      const cv::Point2d d = apply(fitted, p) - apply(truth, p);
-      const double d2 = d.dot(d);
-      sum += d2;
-      e.max_px = std::max(e.max_px, std::sqrt(d2));
-      ++e.points;
-    }
-  e.rms_px = std::sqrt(sum / e.points);
-  return e;
-}
 
 PatternMatch match_dots(const acquire::Pattern& pattern, const cv::Mat& image, const MatchOptions& opt) {
   if (pattern.kind != acquire::PatternKind::kDots)
@@ -270,7 +260,93 @@ PatternMatch match_dots(const acquire::Pattern& pattern, const cv::Mat& image, c
   return out;
 }
 
-HomographyFit fit_homography(const std::vector<PatternMatch>& matches, const FitOptions& opt) {
+const char* lens_model_name(LensModel m) {
+  switch (m) {
+    case LensModel::kNone: return "none";
+    case LensModel::kRadial: return "radial";
+    case LensModel::kBrown: return "brown";
+  }
+  return "?";
+}
+
+LensModel parse_lens_model(const std::string& name) {
+  for (LensModel m : {LensModel::kNone, LensModel::kRadial, LensModel::kBrown})
+    if (name == lens_model_name(m)) return m;
+  throw Error("unknown lens model " + quote(name), "use none, radial (k1, k2) or brown (k1, k2, p1, p2)");
+}
+
+bool FitOptions::IsValid(std::string* error) const {
+  auto fail = [&](std::string m) {
+    if (error) *error = std::move(m);
+    return false;
+  };
+  if (!(ransac_px > 0) || !(huber_px > 0)) return fail("the RANSAC threshold and the Huber scale must be positive");
+  if (!(first_gate >= 0 && first_gate < 0.5)) return fail("the first RANSAC gate must be in [0, 0.5)");
+  if (min_points < 4) return fail("at least 4 points are needed for a homography");
+  if (max_iterations < 1) return fail("the refinement needs at least one iteration");
+  if (!(max_rms_px > 0)) return fail("the largest accepted RMS residual must be positive");
+  return true;
+}
+
+namespace {
+
+// Ceres' refinement of H (normalised) and the lens on the correspondences `use`.
+struct Refined {
+  std::array<double, 8> h{};
+  std::array<double, 4> lens{};
+  int iterations = 0;
+  bool converged = false;
+  std::string message;
+};
+
+Refined refine(const std::vector<cv::Point2d>& src, const std::vector<cv::Point2d>& dst,
+               const std::vector<std::size_t>& use, const cv::Matx33d& tp, const cv::Matx33d& tc,
+               double sc, cv::Point2d cm, const camera::LensFrame& frame, const Refined& start,
+               const FitOptions& opt) {
+  Refined out = start;
+  ceres::Problem problem;
+  for (auto i : use) {
+    const cv::Point2d p = apply(tp, src[i]);
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Reprojection, 2, 8, 4>(
+                                 new Reprojection(p, dst[i], sc, cm, frame)),
+                             new ceres::HuberLoss(opt.huber_px), out.h.data(), out.lens.data());
+  }
+  if (opt.lens == LensModel::kNone) {
+    problem.SetParameterBlockConstant(out.lens.data());
+  } else if (opt.lens == LensModel::kRadial) {
+    problem.SetManifold(out.lens.data(), new ceres::SubsetManifold(4, {2, 3}));
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = opt.max_iterations;
+  so.num_threads = 1;  // one thread: the same bits whatever the machine
+  so.logging_type = ceres::SILENT;
+  so.function_tolerance = 1e-14;
+  so.parameter_tolerance = 1e-14;
+  so.gradient_tolerance = 1e-16;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  out.iterations = int(summary.iterations.size());
+  out.converged = summary.IsSolutionUsable() && summary.termination_type == ceres::CONVERGENCE;
+  out.message = summary.message;
+  if (!summary.IsSolutionUsable()) out.converged = false;
+  return out;
+}
+
+Calibration mapping_of(const Refined& r, const cv::Matx33d& tp, const cv::Matx33d& tc, Size projector,
+                       Size camera) {
+  const cv::Matx33d hn(r.h[0], r.h[1], r.h[2], r.h[3], r.h[4], r.h[5], r.h[6], r.h[7], 1);
+  Calibration c = pinhole(tc.inv() * hn * tp, projector, camera);
+  c.distortion = {r.lens[0], r.lens[1], r.lens[2], r.lens[3]};
+  return c;
+}
+
+}  // namespace
+
+HomographyFit fit_homography(const std::vector<PatternMatch>& matches, Size projector, Size camera,
+                             const FitOptions& opt) {
+  std::string why;
+  if (!opt.IsValid(&why)) throw Error(why);
   std::vector<cv::Point2d> src, dst;
   std::vector<int> owner;
   for (std::size_t k = 0; k < matches.size(); ++k)
@@ -284,58 +360,64 @@ HomographyFit fit_homography(const std::vector<PatternMatch>& matches, const Fit
                     std::to_string(opt.min_points) + " are needed",
                 "check the dot captures (exposure, focus, the pattern set they belong to)");
   check_not_collinear(src);
+  // A homography alone first, at a gate the lens's bending fits in.
+  const double gate = opt.lens == LensModel::kNone
+                          ? opt.ransac_px
+                          : std::max(opt.ransac_px, opt.first_gate * std::hypot(camera.w, camera.h) / 2);
   std::vector<std::uint8_t> mask;
-  const cv::Mat found = cv::findHomography(src, dst, cv::RANSAC, opt.ransac_px, mask, 4000, 0.999);
+  const cv::Mat found = cv::findHomography(src, dst, cv::RANSAC, gate, mask, 4000, 0.999);
   if (found.empty())
     throw Error("no homography fits the " + std::to_string(src.size()) + " matched dots",
                 "check that the captures show the dot patterns on a flat white cover");
   std::vector<std::size_t> in;
   for (std::size_t i = 0; i < mask.size(); ++i)
     if (mask[i]) in.push_back(i);
-  if (int(in.size()) < opt.min_points)
-    throw Error("only " + std::to_string(in.size()) + " of " + std::to_string(src.size()) +
-                    " matched dots agree on one homography, at least " +
-                    std::to_string(opt.min_points) + " are needed",
-                "check the dot captures (exposure, focus, the pattern set they belong to)");
-  {
-    std::vector<cv::Point2d> used;
-    for (auto i : in) used.push_back(src[i]);
-    check_not_collinear(used);
-  }
+  auto check_inliers = [&](const std::vector<std::size_t>& used) {
+    if (int(used.size()) < opt.min_points)
+      throw Error("only " + std::to_string(used.size()) + " of " + std::to_string(src.size()) +
+                      " matched dots agree on one mapping, at least " + std::to_string(opt.min_points) +
+                      " are needed",
+                  "check the dot captures (exposure, focus, the pattern set they belong to)");
+    std::vector<cv::Point2d> pts;
+    for (auto i : used) pts.push_back(src[i]);
+    check_not_collinear(pts);
+  };
+  check_inliers(in);
   std::vector<cv::Point2d> ps, cs;
   for (auto i : in) ps.push_back(src[i]), cs.push_back(dst[i]);
   double sp = 1, sc = 1;
   const cv::Matx33d tp = normaliser(ps, &sp), tc = normaliser(cs, &sc);
+  const cv::Point2d cm(-tc(0, 2) / sc, -tc(1, 2) / sc);
+  const camera::LensFrame frame(camera);
   cv::Matx33d hn = tc * normalised(found) * tp.inv();
   hn *= 1.0 / hn(2, 2);
-  std::array<double, 8> x{hn(0, 0), hn(0, 1), hn(0, 2), hn(1, 0), hn(1, 1), hn(1, 2), hn(2, 0), hn(2, 1)};
-  ceres::Problem problem;
-  for (std::size_t i = 0; i < ps.size(); ++i) {
-    const cv::Point2d p = apply(tp, ps[i]), c = apply(tc, cs[i]);
-    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<Reprojection, 2, 8>(new Reprojection(p, c, sc)),
-                             new ceres::HuberLoss(opt.huber_px), x.data());
+  Refined r;
+  r.h = {hn(0, 0), hn(0, 1), hn(0, 2), hn(1, 0), hn(1, 1), hn(1, 2), hn(2, 0), hn(2, 1)};
+  // Refine, take the inliers again under the whole model, and refine on them until they
+  // settle (twice or three times in practice).
+  std::vector<double> residual(src.size());
+  int iterations = 0;
+  for (int round = 0;; ++round) {
+    r = refine(src, dst, in, tp, tc, sc, cm, frame, r, opt);
+    iterations += r.iterations;
+    if (!r.converged)
+      throw Error("the mapping's refinement did not converge (" + r.message + ")",
+                  "check the dot captures for gross outliers, or fit with --lens none or radial");
+    const Calibration c = mapping_of(r, tp, tc, projector, camera);
+    std::vector<std::size_t> next;
+    for (std::size_t i = 0; i < src.size(); ++i) {
+      const cv::Point2d q = c.to_camera(src[i]);
+      residual[i] = std::hypot(q.x - dst[i].x, q.y - dst[i].y);
+      if (residual[i] <= opt.ransac_px) next.push_back(i);
+    }
+    if (next == in || round == 4) break;
+    check_inliers(next);
+    in = std::move(next);
   }
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_QR;
-  so.max_num_iterations = opt.max_iterations;
-  so.num_threads = 1;  // one thread: the same bits whatever the machine
-  so.logging_type = ceres::SILENT;
-  so.function_tolerance = 1e-14;
-  so.parameter_tolerance = 1e-14;
-  so.gradient_tolerance = 1e-16;
-  ceres::Solver::Summary summary;
-  ceres::Solve(so, &problem, &summary);
-  if (!summary.IsSolutionUsable())
-    throw Error("the homography refinement failed: " + summary.message,
-                "check the dot captures for gross outliers");
-  hn = cv::Matx33d(x[0], x[1], x[2], x[3], x[4], x[5], x[6], x[7], 1);
 
   HomographyFit fit;
-  fit.h = tc.inv() * hn * tp;
-  fit.h *= 1.0 / fit.h(2, 2);
-  fit.h_inv = fit.h.inv();
-  fit.h_inv *= 1.0 / fit.h_inv(2, 2);
-  fit.ceres_iterations = int(summary.iterations.size());
+  fit.mapping = mapping_of(r, tp, tc, projector, camera);
+  fit.ceres_iterations = iterations;
   fit.patterns.resize(matches.size());
   for (std::size_t k = 0; k < matches.size(); ++k) {
     fit.patterns[k].id = matches[k].id;
@@ -343,16 +425,28 @@ HomographyFit fit_homography(const std::vector<PatternMatch>& matches, const Fit
     fit.patterns[k].expected = matches[k].expected;
   }
   double sum = 0;
+  std::vector<double> used;
   for (auto i : in) {
-    const cv::Point2d q = apply(fit.h, src[i]);
-    const double e = std::hypot(q.x - dst[i].x, q.y - dst[i].y);
-    sum += e * e;
-    fit.max_px = std::max(fit.max_px, e);
+    sum += residual[i] * residual[i];
+    fit.max_px = std::max(fit.max_px, residual[i]);
+    used.push_back(residual[i]);
     ++fit.patterns[std::size_t(owner[i])].inliers;
   }
+  std::sort(used.begin(), used.end());
+  fit.p95_px = used[std::min(used.size() - 1, std::size_t(0.95 * double(used.size())))];
   fit.inliers = int(in.size());
   fit.total = int(src.size());
   fit.rms_px = std::sqrt(sum / double(in.size()));
+  if (std::string bad; !fit.mapping.distortion.IsValid(&bad))
+    throw Error("the fitted lens distortion is out of range (" + bad + ")",
+                "check that the captures show the dot patterns on a flat white cover, or fit with --lens none");
+  if (!(fit.rms_px <= opt.max_rms_px)) {
+    char b[200];
+    std::snprintf(b, sizeof b, "the mapping fits the dots with an RMS residual of %.3f px, above the %.3g px a "
+                  "diffuse cover's dots give", fit.rms_px, opt.max_rms_px);
+    throw Error(b, "check that the cover is flat and did not move between the dot captures, that the dots are "
+                   "in focus, or fit with --lens brown (more distortion terms); --max-rms-px accepts more");
+  }
   return fit;
 }
 
@@ -400,10 +494,17 @@ void to_json(const Calibration& c, io::Json& out) {
   out["camera"] = {c.camera.w, c.camera.h};
   out["homography"] = matrix_json(c.h);
   out["inverse"] = matrix_json(c.h_inv);
+  out["distortion"] = {{"model", "brown-conrady"},
+                       {"centre", "image centre"},
+                       {"normalised_by", "camera width"},
+                       {"k1", c.distortion.k1},
+                       {"k2", c.distortion.k2},
+                       {"p1", c.distortion.p1},
+                       {"p2", c.distortion.p2}};
 }
 
 Calibration read_calibration(const fs::path& path) {
-  const io::Json doc = io::read_manifest(path, "homography");
+  const io::Json doc = io::read_manifest(path, "homography", 2);
   const std::string source = path.string();
   Calibration c;
   c.projector = size_from(doc, "projector", source);
@@ -420,6 +521,22 @@ Calibration read_calibration(const fs::path& path) {
   if (!(std::abs(cv::determinant(c.h)) > 0) || !(worst < 1e-6))
     throw Error(quote(source) + ": the inverse does not invert the homography (or it is singular)",
                 "rewrite it with homography-fit");
+  if (doc.contains("distortion")) {
+    const io::Json& d = doc["distortion"];
+    double* fields[] = {&c.distortion.k1, &c.distortion.k2, &c.distortion.p1, &c.distortion.p2};
+    const char* names[] = {"k1", "k2", "p1", "p2"};
+    for (int i = 0; i < 4; ++i) {
+      if (!d.is_object() || !d.contains(names[i]) || !d[names[i]].is_number() ||
+          !std::isfinite(d[names[i]].get<double>()))
+        throw Error(quote(source) + ": distortion." + names[i] + " must be a finite number",
+                    "rewrite it with homography-fit");
+      *fields[i] = d[names[i]].get<double>();
+    }
+    if (std::string why; !c.distortion.IsValid(&why))
+      throw Error(quote(source) + ": distortion." + why, "rewrite it with homography-fit");
+  } else if (doc.value("schema", "") != "homography/1") {
+    throw Error(quote(source) + ": distortion is required in homography/2", "rewrite it with homography-fit");
+  }
   return c;
 }
 

@@ -9,10 +9,13 @@
 // assigns detected dots to predictions one-to-one within a distance gate, and grows the match
 // outwards from the anchors, refitting a homography as it goes so that tilt does not push far
 // dots out of the gate. fit_homography() then takes the matches of all patterns together:
-// cv::findHomography with RANSAC drops wrong matches, and Ceres refines the 8 parameters
-// (H(2,2) = 1) by the Huber-robust reprojection error in camera pixels.
+// cv::findHomography with RANSAC (at a gate wide enough for the lens's bending) drops wrong
+// matches, Ceres refines the 8 parameters of H (H(2,2) = 1) jointly with the lens
+// distortion (camera/lens.h: k1, k2, p1, p2) by the Huber-robust reprojection error in camera
+// pixels, the inliers are taken again under the whole model at the RANSAC threshold, and the
+// fit is repeated on them.
 //
-// Coordinates: x_cam ~ H x_proj, pixel (i, j) has its centre at (i, j) on both sides.
+// Coordinates: x_cam = distort(H x_proj), pixel (i, j) has its centre at (i, j) on both sides.
 
 #include <filesystem>
 #include <opencv2/core.hpp>
@@ -20,6 +23,7 @@
 #include <vector>
 
 #include "acquire/patterns.h"
+#include "camera/lens.h"
 #include "io/manifest.h"
 #include "util/types.h"
 
@@ -54,11 +58,26 @@ struct MatchOptions {
 PatternMatch match_dots(const acquire::Pattern& pattern, const cv::Mat& image,
                         const MatchOptions& opt = {});
 
+// Which lens distortion coefficients the fit estimates (the others stay 0).
+enum class LensModel { kNone, kRadial, kBrown };  // none; k1, k2; k1, k2, p1, p2
+const char* lens_model_name(LensModel m);          // "none", "radial", "brown"
+LensModel parse_lens_model(const std::string& name);  // tl::Error for anything else
+
 struct FitOptions {
-  double ransac_px = 1.0;   // RANSAC inlier threshold, camera pixels
+  double ransac_px = 1.0;   // inlier threshold under the whole model, camera pixels
+  // The first RANSAC, under a homography alone, needs a gate wide enough for the lens's
+  // bending (k1 = -0.1 moves a corner of the frame by several pixels): this fraction of the
+  // camera's half-diagonal, at least ransac_px.
+  double first_gate = 0.03;
   double huber_px = 0.5;    // scale of the Huber loss of the refinement, camera pixels
   int min_points = 8;       // fewer inliers than this is an error
-  int max_iterations = 100; // Ceres iterations
+  int max_iterations = 200; // Ceres iterations
+  LensModel lens = LensModel::kBrown;
+  // An RMS residual above this (camera pixels) is an error: dot centroids on a diffuse
+  // cover land within a few hundredths of a pixel, so a residual this large means a model
+  // that does not fit (a moved cover, a curved one, more distortion than the model holds).
+  double max_rms_px = 0.5;
+  bool IsValid(std::string* error) const;
 };
 
 struct PatternFit {
@@ -69,43 +88,35 @@ struct PatternFit {
 };
 
 struct HomographyFit {
-  cv::Matx33d h = cv::Matx33d::eye();      // projector -> camera, H(2,2) = 1
-  cv::Matx33d h_inv = cv::Matx33d::eye();  // camera -> projector, H^-1(2,2) = 1
+  camera::Mapping mapping;  // H, H^-1, the lens distortion; the sizes given to the fit
   double rms_px = 0;  // RMS reprojection residual over the inliers, camera pixels
   double max_px = 0;  // largest inlier residual
+  double p95_px = 0;  // 95th percentile of the inliers' residuals
   int inliers = 0, total = 0;
   int ceres_iterations = 0;
   std::vector<PatternFit> patterns;
 };
 
-// Fits H to the matches of all patterns together.
-// Throws tl::Error when fewer than opt.min_points correspondences survive RANSAC, or when
-// their projector positions are (nearly) collinear (the homography is then undetermined).
-HomographyFit fit_homography(const std::vector<PatternMatch>& matches, const FitOptions& opt = {});
+// Fits the mapping to the matches of all patterns together.
+//   [in] projector, camera  the sizes (the lens frame is the camera's, camera/lens.h)
+// Throws tl::Error when fewer than opt.min_points correspondences survive RANSAC, when their
+// projector positions are (nearly) collinear (the homography is then undetermined), when the
+// refinement does not converge or its RMS residual exceeds opt.max_rms_px.
+HomographyFit fit_homography(const std::vector<PatternMatch>& matches, Size projector, Size camera,
+                             const FitOptions& opt = {});
 
-// Maps a point through a homography.
-cv::Point2d apply(const cv::Matx33d& h, cv::Point2d p);
+// A homography file as later tools read it: homography/2 (docs/formats.md) holds the lens
+// distortion beside H; homography/1 (written before) reads as distortion-free.
+using Calibration = camera::Mapping;
 
-// How far two projector -> camera mappings disagree: the distance in camera pixels between
-// their images of a (steps + 1) x (steps + 1) grid of points spanning `roi` (corners included).
-struct MappingError {
-  double rms_px = 0, max_px = 0;
-  int points = 0;
-};
-MappingError compare_mappings(const cv::Matx33d& fitted, const cv::Matx33d& truth, Rect roi,
-                              int steps = 16);
+using camera::pinhole;
 
-// A homography file (homography/1, docs/formats.md) as later tools read it.
-struct Calibration {
-  cv::Matx33d h = cv::Matx33d::eye();      // projector -> camera
-  cv::Matx33d h_inv = cv::Matx33d::eye();  // camera -> projector
-  Size projector, camera;
-};
-
-// The kind-specific fields of homography/1: "projector", "camera", "homography", "inverse".
+// The kind-specific fields of homography/2: "projector", "camera", "homography", "inverse",
+// "distortion" {k1, k2, p1, p2, "frame": "centre, width-normalised"}.
 void to_json(const Calibration& c, io::Json& out);
-// Reads and checks a homography/1 file: tl::Error naming it for a wrong kind, a missing or
-// malformed field, a singular matrix or an inverse that does not invert it.
+// Reads and checks a homography/1 or /2 file: tl::Error naming it for a wrong kind, a missing
+// or malformed field, a singular matrix, an inverse that does not invert it or a distortion
+// out of range.
 Calibration read_calibration(const fs::path& path);
 
 }  // namespace tl::geometry

@@ -91,32 +91,34 @@ HomographyFit fit_on(const sim::RigOptions& rig_opt, bool noisy, int seed = 7) {
     matches.push_back(match_dots(p, luminance(rgb)));
     EXPECT_GE(matches.back().matches.size(), std::size_t(0.9 * matches.back().expected)) << p.id;
   }
-  return fit_homography(matches);
+  return fit_homography(matches, rig_opt.projector.resolution, rig_opt.camera.resolution);
 }
 
 void expect_accurate(const sim::RigOptions& rig, bool noisy, const char* name) {
   const HomographyFit fit = fit_on(rig, noisy);
   const double err =
-      compare_mappings(fit.h, rig.homography(), rig.geometry.effective_roi(rig.projector.resolution)).rms_px;
+      camera::compare_mappings(fit.mapping, rig.mapping(), rig.geometry.effective_roi(rig.projector.resolution)).rms_px;
   std::printf("[ homography ] %s %s: grid RMS error %.4f px, residual RMS %.4f max %.4f, %d/%d inliers\n",
               name, noisy ? "noisy" : "noise-free", err, fit.rms_px, fit.max_px, fit.inliers, fit.total);
   EXPECT_LT(err, 0.1) << name;
   EXPECT_LT(fit.rms_px, 0.3) << name;
   EXPECT_GE(fit.inliers, fit.total * 9 / 10);
-  const cv::Matx33d id = fit.h * fit.h_inv;
+  const cv::Matx33d id = fit.mapping.h * fit.mapping.h_inv;
   EXPECT_NEAR(id(0, 0) / id(2, 2), 1, 1e-9);
 }
 
 TEST(Homography, CompareMappingsMeasuresTheGridDisplacement) {
+  auto map = [](const cv::Matx33d& h) { return camera::pinhole(h, {200, 200}, {200, 200}); };
+  const cv::Matx33d id = cv::Matx33d::eye();
   const cv::Matx33d shifted(1, 0, 0.3, 0, 1, -0.4, 0, 0, 1);
-  const MappingError e = compare_mappings(shifted, cv::Matx33d::eye(), Rect{10, 20, 50, 40});
+  const camera::MappingError e = camera::compare_mappings(map(shifted), map(id), Rect{10, 20, 50, 40});
   EXPECT_EQ(e.points, 17 * 17);
   EXPECT_NEAR(e.rms_px, 0.5, 1e-12);
   EXPECT_NEAR(e.max_px, 0.5, 1e-12);
   const cv::Matx33d scaled(1.01, 0, 0, 0, 1.01, 0, 0, 0, 1);
-  const MappingError s = compare_mappings(scaled, cv::Matx33d::eye(), Rect{0, 0, 101, 101}, 4);
+  const camera::MappingError s = camera::compare_mappings(map(scaled), map(id), Rect{0, 0, 101, 101}, 4);
   EXPECT_NEAR(s.max_px, 0.01 * std::sqrt(2.0) * 100, 1e-9);  // the far corner
-  EXPECT_EQ(compare_mappings(cv::Matx33d::eye(), cv::Matx33d::eye(), Rect{0, 0, 8, 8}).rms_px, 0);
+  EXPECT_EQ(camera::compare_mappings(map(id), map(id), Rect{0, 0, 8, 8}).rms_px, 0);
 }
 
 TEST(Homography, SmallRigNoiseFree) { expect_accurate(small_rig(), false, "small"); }
@@ -139,22 +141,22 @@ TEST(Homography, MissingAndSpuriousDotsAreTolerated) {
     cv::Mat y = luminance(rig.camera_radiance());
     // Blot out a few dots and add bright specks of dot size where none should be.
     for (std::size_t k = 0; k < p.dots.size(); k += 7) {
-      const cv::Point2d c = apply(rig.homography(), {double(p.dots[k][0]), double(p.dots[k][1])});
+      const cv::Point2d c = camera::apply(rig.homography(), {double(p.dots[k][0]), double(p.dots[k][1])});
       cv::circle(y, cv::Point(int(c.x), int(c.y)), 6, cv::Scalar(0.0005), -1);
     }
     cv::circle(y, cv::Point(12, 12), 3, cv::Scalar(0.7), -1);
     cv::circle(y, cv::Point(300, 225), 3, cv::Scalar(0.7), -1);
     matches.push_back(match_dots(p, y));
   }
-  const HomographyFit fit = fit_homography(matches);
-  EXPECT_LT(compare_mappings(fit.h, rig.homography(), Rect{0, 0, 256, 192}).rms_px, 0.1);
+  const HomographyFit fit = fit_homography(matches, rig_opt.projector.resolution, rig_opt.camera.resolution);
+  EXPECT_LT(camera::compare_mappings(fit.mapping, rig_opt.mapping(), Rect{0, 0, 256, 192}).rms_px, 0.1);
 }
 
 TEST(Homography, TooFewDotsIsAnError) {
   PatternMatch m;
   m.id = "dots-0";
   for (int i = 0; i < 5; ++i) m.matches.push_back({{double(i), double(i * i)}, {double(i), double(i * i)}});
-  EXPECT_THROW(fit_homography({m}), Error);
+  EXPECT_THROW(fit_homography({m}, {200, 200}, {200, 200}), Error);
 }
 
 TEST(Homography, CollinearDotsAreAnError) {
@@ -162,7 +164,7 @@ TEST(Homography, CollinearDotsAreAnError) {
   m.id = "dots-0";
   for (int i = 0; i < 20; ++i) m.matches.push_back({{double(10 * i), 5.0}, {double(11 * i), 7.0}});
   try {
-    fit_homography({m});
+    fit_homography({m}, {200, 200}, {200, 200});
     FAIL() << "no error";
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("line"), std::string::npos) << e.what();

@@ -129,7 +129,7 @@ io::CommitResult write_black(const fs::path& path, const BlackLevel& black) {
   {
     h5::File f = h5::File::create(out.temp_path());
     f.set("schema", kSchema);
-    f.set("cfa", acquire::cfa_name(black.cfa));
+    f.set("cfa", camera::cfa_name(black.cfa));
     f.set("width", black.width);
     f.set("height", black.height);
     f.set("bit_depth", black.bit_depth);
@@ -159,7 +159,7 @@ BlackLevel read_black(const fs::path& path) {
     throw Error(name + " is not a black level (no schema attribute \"black/1\")", hint);
   BlackLevel b;
   try {
-    b.cfa = acquire::parse_cfa(f.get_string("cfa"));
+    b.cfa = camera::parse_cfa(f.get_string("cfa"));
   } catch (const Error& e) {
     throw Error(name + ": " + e.what(), e.hint());
   }
@@ -207,8 +207,8 @@ SensorId sensor_of(const BlackLevel& b) {
 BlackRuleStats apply_black(HdrImage& image, const BlackLevel& black, double confidence) {
   if (image.width != black.width || image.height != black.height || image.cfa != black.cfa)
     throw Error("the black level is " + size_text(black.width, black.height) + " " +
-                    acquire::cfa_name(black.cfa) + ", the image " +
-                    size_text(image.width, image.height) + " " + acquire::cfa_name(image.cfa),
+                    camera::cfa_name(black.cfa) + ", the image " +
+                    size_text(image.width, image.height) + " " + camera::cfa_name(image.cfa),
                 "use a black level measured with the same camera");
   BlackRuleStats st;
   st.z = confidence_z(confidence);

@@ -22,7 +22,7 @@
 #include <string>
 #include <vector>
 
-#include "acquire/device.h"
+#include "camera/cfa.h"
 #include "hdr/merge.h"
 #include "io/atomic.h"
 #include "util/progress.h"
@@ -34,7 +34,7 @@ namespace fs = std::filesystem;
 // The black statistics of one camera, in DN/s (black/1; see docs/formats.md).
 struct BlackLevel {
   int width = 0, height = 0;
-  acquire::Cfa cfa = acquire::Cfa::kRGGB;
+  camera::Cfa cfa = camera::Cfa::kRGGB;
   int bit_depth = 0;
   std::string camera_model, camera_serial;
   int count = 0;       // brackets behind every pixel's mean and variance

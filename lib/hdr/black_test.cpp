@@ -24,7 +24,7 @@ std::string message_of(const std::function<void()>& f) {
   return "(no error)";
 }
 
-HdrImage image(int w, int h, acquire::Cfa cfa = acquire::Cfa::kRGGB) {
+HdrImage image(int w, int h, camera::Cfa cfa = camera::Cfa::kRGGB) {
   HdrImage img;
   img.width = w;
   img.height = h;
@@ -165,7 +165,7 @@ TEST(BlackLevel, RejectsAnotherSizeOrLayout) {
   HdrImage img = image(8, 6);
   EXPECT_NE(message_of([&] { apply_black(img, black); }).find("the black level is 8x8 RGGB"),
             std::string::npos);
-  img = image(8, 8, acquire::Cfa::kBGGR);
+  img = image(8, 8, camera::Cfa::kBGGR);
   EXPECT_THROW(apply_black(img, black), Error);
 }
 
@@ -205,7 +205,7 @@ TEST_F(BlackFiles, MeasuredBlackFeedsTheRule) {
 
 TEST_F(BlackFiles, RoundTripsThroughItsFile) {
   BlackLevel b = known_black(6, 4);
-  b.cfa = acquire::Cfa::kGBRG;
+  b.cfa = camera::Cfa::kGBRG;
   b.bit_depth = 10;
   b.camera_model = "Dolphin F-145C";
   b.camera_serial = "1234";
@@ -215,7 +215,7 @@ TEST_F(BlackFiles, RoundTripsThroughItsFile) {
   const BlackLevel r = read_black(dir_ / "black.h5");
   EXPECT_EQ(r.width, 6);
   EXPECT_EQ(r.height, 4);
-  EXPECT_EQ(r.cfa, acquire::Cfa::kGBRG);
+  EXPECT_EQ(r.cfa, camera::Cfa::kGBRG);
   EXPECT_EQ(r.camera_serial, "1234");
   EXPECT_EQ(r.count, 100);
   EXPECT_EQ(r.mean, b.mean);
@@ -257,7 +257,7 @@ TEST_F(BlackFiles, BracketsMustComeFromOneCamera) {
   EXPECT_NE(m.find("comes from camera 'synthetic #B2' but"), std::string::npos) << m;
 
   o = black_bracket(9);
-  o.cfa = acquire::Cfa::kGRBG;
+  o.cfa = camera::Cfa::kGRBG;
   acquire::write_raw(dir_ / "cfa.h5", synth::synth_bracket(o));
   paths.back() = dir_ / "cfa.h5";
   m = message_of([&] { measure_black(paths, {}); });

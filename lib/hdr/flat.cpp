@@ -32,9 +32,9 @@ FlatStats apply_flat(HdrImage& image, const HdrImage& flat, const FlatOptions& o
   if (std::string why; !opt.IsValid(&why)) throw Error(why, "use e.g. 0.05");
   if (image.width != flat.width || image.height != flat.height || image.cfa != flat.cfa)
     throw Error("the flat field is " + std::to_string(flat.width) + "x" +
-                    std::to_string(flat.height) + " " + acquire::cfa_name(flat.cfa) +
+                    std::to_string(flat.height) + " " + camera::cfa_name(flat.cfa) +
                     ", the image " + std::to_string(image.width) + "x" +
-                    std::to_string(image.height) + " " + acquire::cfa_name(image.cfa),
+                    std::to_string(image.height) + " " + camera::cfa_name(image.cfa),
                 "use a flat field taken with the same camera");
   FlatStats st;
   // Sums in row order, so the means do not depend on the thread count.
@@ -44,14 +44,14 @@ FlatStats apply_flat(HdrImage& image, const HdrImage& flat, const FlatOptions& o
     for (int x = 0; x < flat.width; ++x) {
       const float f = flat.pixels[std::size_t(y) * flat.width + x];
       if (!std::isfinite(f)) continue;
-      const int c = acquire::cfa_channel(flat.cfa, x, y);
+      const int c = camera::cfa_channel(flat.cfa, x, y);
       sum[c] += f;
       ++count[c];
     }
   std::array<double, 3> inverse{};
   static constexpr const char* kColour[3] = {"red", "green", "blue"};
   for (int c = 0; c < 3; ++c) {
-    const bool present = flat.cfa != acquire::Cfa::kMono || c == 1;
+    const bool present = flat.cfa != camera::Cfa::kMono || c == 1;
     if (!present) continue;
     st.colour_mean[c] = count[c] ? sum[c] / count[c] : 0;
     if (!(st.colour_mean[c] > 0))
@@ -65,7 +65,7 @@ FlatStats apply_flat(HdrImage& image, const HdrImage& flat, const FlatOptions& o
   for (int y = 0; y < image.height; ++y)
     for (int x = 0; x < image.width; ++x) {
       const std::size_t i = std::size_t(y) * image.width + x;
-      const double rel = flat.pixels[i] * inverse[acquire::cfa_channel(image.cfa, x, y)];
+      const double rel = flat.pixels[i] * inverse[camera::cfa_channel(image.cfa, x, y)];
       if (!(rel >= min_rel) || !std::isfinite(rel)) {
         image.pixels[i] = 0;
         ++masked;

@@ -29,7 +29,7 @@ std::array<double, 3> colour_means(const synth::SynthOptions& o) {
   std::array<double, 3> sum{}, n{};
   for (int y = 0; y < o.height; ++y)
     for (int x = 0; x < o.width; ++x) {
-      const int c = acquire::cfa_channel(o.cfa, x, y);
+      const int c = camera::cfa_channel(o.cfa, x, y);
       sum[c] += synth::true_rate(o, x, y) / o.rate(x, y);
       n[c] += 1;
     }
@@ -41,7 +41,7 @@ synth::SynthOptions vignetted(double scale) {
   synth::SynthOptions o;
   o.width = 96;
   o.height = 64;
-  o.cfa = acquire::Cfa::kGRBG;
+  o.cfa = camera::Cfa::kGRBG;
   o.vignette = 0.6;
   o.colour_gain = {1.0, 0.8, 0.55};
   o.rate = [scale](int x, int y) { return scale * radiance(x, y); };
@@ -72,7 +72,7 @@ TEST(FlatField, DivisionRecoversTheRadiancePatternUnderVignetting) {
   for (int c = 0; c < 3; ++c) EXPECT_NEAR(st.colour_mean[c], 700 * k[c], 1e-6 * 700);
   for (int y = 0; y < scene.height; ++y)
     for (int x = 0; x < scene.width; ++x) {
-      const int c = acquire::cfa_channel(scene.cfa, x, y);
+      const int c = camera::cfa_channel(scene.cfa, x, y);
       ASSERT_NEAR(img.pixels[y * scene.width + x] / (1000 * radiance(x, y) * k[c]), 1, 1e-5)
           << x << "," << y;
     }
@@ -92,7 +92,7 @@ TEST(FlatField, DivisionRecoversTheRadianceThroughTheMerge) {
   double worst = 0;
   for (int y = 0; y < scene.height; ++y)
     for (int x = 0; x < scene.width; ++x) {
-      const int c = acquire::cfa_channel(scene.cfa, x, y);
+      const int c = camera::cfa_channel(scene.cfa, x, y);
       const double ratio = img.pixels[y * scene.width + x] / (3000 * radiance(x, y) * k[c]);
       worst = std::max(worst, std::abs(ratio - 1));
     }
@@ -105,7 +105,7 @@ TEST(FlatField, DarkFlatPixelsBecomeZeroAndAreCounted) {
   for (HdrImage* h : {&img, &flat}) {
     h->width = 4;
     h->height = 4;
-    h->cfa = acquire::Cfa::kMono;
+    h->cfa = camera::Cfa::kMono;
     h->pixels.assign(16, 100);
   }
   flat.pixels[5] = 1;              // 1% of the mean
@@ -123,13 +123,13 @@ TEST(FlatField, RejectsAnotherCameraOrAnEmptyColour) {
   for (HdrImage* h : {&img, &flat}) {
     h->width = 4;
     h->height = 4;
-    h->cfa = acquire::Cfa::kRGGB;
+    h->cfa = camera::Cfa::kRGGB;
     h->pixels.assign(16, 100);
   }
-  flat.cfa = acquire::Cfa::kBGGR;
+  flat.cfa = camera::Cfa::kBGGR;
   EXPECT_NE(message_of([&] { apply_flat(img, flat); }).find("the flat field is 4x4 BGGR"),
             std::string::npos);
-  flat.cfa = acquire::Cfa::kRGGB;
+  flat.cfa = camera::Cfa::kRGGB;
   for (int y = 0; y < 4; y += 2)
     for (int x = 0; x < 4; x += 2) flat.pixels[y * 4 + x] = 0;  // every red pixel
   EXPECT_NE(message_of([&] { apply_flat(img, flat); }).find("no positive mean in red"),

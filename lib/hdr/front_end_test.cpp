@@ -68,7 +68,7 @@ std::vector<float> to_vector(const cv::Mat& m) {
   return std::vector<float>(c.ptr<float>(), c.ptr<float>() + c.total() * c.channels());
 }
 
-std::vector<float> mosaic_of(const cv::Mat& rgb, acquire::Cfa cfa) {
+std::vector<float> mosaic_of(const cv::Mat& rgb, camera::Cfa cfa) {
   std::vector<float> out(rgb.total());
   const std::vector<float> v = to_vector(rgb);
   demosaic::mosaic(v.data(), rgb.cols, rgb.rows, cfa, out.data());
@@ -249,7 +249,7 @@ TEST_F(FrontEnd, TheFlatFieldDividesOutTheRigsVignetting) {
 }
 
 TEST_F(FrontEnd, DemosaicMatchesThePerChannelRadianceWhereItIsSmooth) {
-  const acquire::Cfa cfa = rig().options().camera.cfa;
+  const camera::Cfa cfa = rig().options().camera.cfa;
   const int w = width(), h = height();
   for (auto scene : {sim::SceneKind::kCover, sim::SceneKind::kSample})
     for (const std::string id : {"white", "grid-03-04"}) {
@@ -273,7 +273,7 @@ TEST_F(FrontEnd, DemosaicMatchesThePerChannelRadianceWhereItIsSmooth) {
             smooth = smooth && std::abs(ideal[p + c] - truth[p + c]) <= 3e-3 * truth[p + c];
           for (int c = 0; c < 3; ++c) {
             interior[p + c] = 1;
-            use[p + c] = sharp ? c == acquire::cfa_channel(cfa, x, y) : smooth;
+            use[p + c] = sharp ? c == camera::cfa_channel(cfa, x, y) : smooth;
           }
         }
       const Errors all = relative_errors(rgb, truth, interior);

@@ -201,7 +201,7 @@ void require_same_sensor(const SensorId& a, const std::string& a_name, const Sen
     return "is " + std::to_string(s.width) + "x" + std::to_string(s.height);
   };
   auto cfa = [](const SensorId& s) {
-    return std::string("has the CFA ") + acquire::cfa_name(s.cfa);
+    return std::string("has the CFA ") + camera::cfa_name(s.cfa);
   };
   auto bits = [](const SensorId& s) { return "is " + std::to_string(s.bit_depth) + "-bit"; };
   auto camera = [](const SensorId& s) {

@@ -55,7 +55,7 @@
 #include <string_view>
 #include <vector>
 
-#include "acquire/device.h"
+#include "camera/cfa.h"
 #include "acquire/raw.h"
 
 namespace tl::hdr {
@@ -82,7 +82,7 @@ struct MergeOptions {
 struct HdrImage {
   int width = 0;
   int height = 0;
-  acquire::Cfa cfa = acquire::Cfa::kRGGB;
+  camera::Cfa cfa = camera::Cfa::kRGGB;
   std::vector<float> pixels;            // width * height, row-major, top row first
   std::vector<std::uint8_t> saturated;  // width * height; 1 where pixels holds a lower bound
 
@@ -93,7 +93,7 @@ struct HdrImage {
 // be combined. Empty model/serial or bit_depth 0 mean "not recorded" and match anything.
 struct SensorId {
   int width = 0, height = 0;
-  acquire::Cfa cfa = acquire::Cfa::kRGGB;
+  camera::Cfa cfa = camera::Cfa::kRGGB;
   int bit_depth = 0;
   std::string model, serial;
 };

@@ -29,7 +29,7 @@ io::CommitResult write_mosaic(const std::filesystem::path& path, const HdrImage&
   out.pixels = image.pixels;
   out.attributes = {
       {"schema", kSchema},
-      {"cfa", acquire::cfa_name(image.cfa)},
+      {"cfa", camera::cfa_name(image.cfa)},
       {"units", "DN/s"},
       {"camera_model", info.sensor.model},
       {"camera_serial", info.sensor.serial},
@@ -54,7 +54,7 @@ HdrImage read_mosaic(const std::filesystem::path& path, MosaicInfo* info) {
                 "pass an HDR mosaic written by hdr-merge");
   HdrImage img;
   try {
-    img.cfa = acquire::parse_cfa(*cfa);
+    img.cfa = camera::parse_cfa(*cfa);
   } catch (const Error& e) {
     throw Error(name + ": " + e.what(), e.hint());
   }

@@ -26,7 +26,7 @@ synth::SynthOptions camera(const std::string& pattern, std::uint64_t seed) {
   synth::SynthOptions o;
   o.width = 48;
   o.height = 32;
-  o.cfa = acquire::Cfa::kBGGR;
+  o.cfa = camera::Cfa::kBGGR;
   o.read_noise = 1;
   o.shot = 0.2;
   o.vignette = 0.4;
@@ -74,7 +74,7 @@ TEST_F(HdrPipeline, MergesSubtractsBlackAndDividesByTheFlat) {
   EXPECT_TRUE(r.info.black_subtracted && r.info.flat_fielded);
   EXPECT_EQ(r.info.sensor.serial, "S7");
   EXPECT_EQ(r.info.pattern, "grid-0-0");
-  EXPECT_EQ(r.image.cfa, acquire::Cfa::kBGGR);
+  EXPECT_EQ(r.image.cfa, camera::Cfa::kBGGR);
   EXPECT_GT(r.stats.black_rule.zeroed, 0u);
   EXPECT_EQ(r.stats.flat_field.masked, 0u);
   EXPECT_NEAR(r.stats.merge.pedestal, 32, 0.3);
@@ -125,7 +125,7 @@ TEST_F(HdrPipeline, BlackOrFlatOfAnotherCameraIsAnErrorNamingBothFiles) {
   EXPECT_NE(m.find("white.exr' is 48x32 but '"), std::string::npos) << m;
 
   o = camera("grid-0-0", 4);
-  o.cfa = acquire::Cfa::kRGGB;
+  o.cfa = camera::Cfa::kRGGB;
   acquire::write_raw(dir_ / "rggb.h5", synth::synth_bracket(o));
   m = message_of([&] { hdr_merge(dir_ / "rggb.h5", black_, {}, {}); });
   EXPECT_NE(m.find("black.h5' has the CFA BGGR but '"), std::string::npos) << m;

@@ -5,7 +5,7 @@
 #include <map>
 #include <optional>
 
-#include "sim/optics.h"
+#include "camera/optics.h"
 #include "util/error.h"
 
 namespace tl::responses {
@@ -39,7 +39,7 @@ bool bilinear(const exr::Image& img, cv::Point2d p, float* rgb) {
 // The n x n exit pixels from (x0, y0), each the mean of s x s bilinear samples of its
 // footprint, times the gains, into out[(j * n + i) * 3 + c] (unclipped). False when a sample
 // falls off the image (that pixel is then 0).
-bool resample(const exr::Image& img, const cv::Matx33d& h, int x0, int y0, int n, const ExtractOptions& opt,
+bool resample(const exr::Image& img, const camera::Mapping& map, int x0, int y0, int n, const ExtractOptions& opt,
               float* out) {
   const int s = opt.supersample;
   bool inside = true;
@@ -51,7 +51,7 @@ bool resample(const exr::Image& img, const cv::Matx33d& h, int x0, int y0, int n
         for (int a = 0; a < s && ok; ++a) {
           const cv::Point2d u(x0 + i + (a + 0.5) / s - 0.5, y0 + j + (b + 0.5) / s - 0.5);
           float v[3] = {0, 0, 0};
-          ok = bilinear(img, geometry::apply(h, u), v);
+          ok = bilinear(img, map.to_camera(u), v);
           for (int c = 0; c < 3; ++c) acc[c] += v[c];
         }
       float* dst = out + (std::size_t(j) * n + i) * 3;
@@ -63,10 +63,10 @@ bool resample(const exr::Image& img, const cv::Matx33d& h, int x0, int y0, int n
 
 // One response by resampling: the K x K exit pixels around lit pixel (px, py). False when a
 // sample falls off the image.
-bool response(const exr::Image& img, const cv::Matx33d& h, int px, int py, const ExtractOptions& opt,
+bool response(const exr::Image& img, const camera::Mapping& map, int px, int py, const ExtractOptions& opt,
               float* out) {
   const int k = opt.kernel_size, half = k / 2;
-  if (!resample(img, h, px - half, py - half, k, opt, out)) return false;
+  if (!resample(img, map, px - half, py - half, k, opt, out)) return false;
   // Noise makes dark exit pixels slightly negative; Rd is not, and readers refuse it.
   for (std::size_t i = 0; i < std::size_t(k) * k * 3; ++i) out[i] = std::max(0.0f, out[i]);
   return true;
@@ -100,24 +100,21 @@ struct SolveResult {
 class Inverter {
  public:
   Inverter(const geometry::Calibration& cal, const ExtractOptions& opt)
-      : cal_(cal), opt_(opt), optics_(cal.h, cal.projector, cal.camera, opt.psf_sigma_px) {
-    // Camera pixels per projector pixel (J, at the projector's centre: a rig's tilt changes it
-    // by a few per cent across the image), times each channel's share of the mosaic: its own
-    // samples per unknown.
-    const cv::Point2d c(cal.projector.w / 2.0, cal.projector.h / 2.0);
-    const cv::Point2d a = geometry::apply(cal.h, c), bx = geometry::apply(cal.h, c + cv::Point2d(1, 0)),
-                      by = geometry::apply(cal.h, c + cv::Point2d(0, 1));
-    const double j = std::fabs((bx - a).cross(by - a));
+      : cal_(cal), opt_(opt), optics_(cal, opt.psf, opt.defocus_px) {
+    // Camera pixels per projector pixel (J, at the projector's centre: a rig's tilt and the
+    // lens change it by a few per cent across the image), times each channel's share of the
+    // mosaic: its own samples per unknown.
+    const double j = cal.density({cal.projector.w / 2.0, cal.projector.h / 2.0});
     for (int ch = 0; ch < 3; ++ch) {
       double share = 0;
-      if (opt.cfa != acquire::Cfa::kMono)
+      if (opt.cfa != camera::Cfa::kMono)
         for (int y = 0; y < 2; ++y)
-          for (int x = 0; x < 2; ++x) share += acquire::cfa_channel(opt.cfa, x, y) == ch ? 0.25 : 0.0;
-      dense_[ch] = opt.cfa != acquire::Cfa::kMono && j * share >= opt.native_density;
+          for (int x = 0; x < 2; ++x) share += camera::cfa_channel(opt.cfa, x, y) == ch ? 0.25 : 0.0;
+      dense_[ch] = opt.cfa != camera::Cfa::kMono && j * share >= opt.native_density;
     }
     // Sparse red or blue samples are tied to green when coupling is on; then every channel is
     // fitted to its own samples.
-    coupled_ = opt.cfa != acquire::Cfa::kMono && opt.coupling > 0 && (!dense_[0] || !dense_[2]);
+    coupled_ = opt.cfa != camera::Cfa::kMono && opt.coupling > 0 && (!dense_[0] || !dense_[2]);
     for (int ch = 0; ch < 3; ++ch) native_[ch] = dense_[ch] || coupled_;
   }
   bool native(int c) const { return native_[c]; }
@@ -129,19 +126,21 @@ class Inverter {
     const int k = opt_.kernel_size, half = k / 2, m = opt_.margin, n = k + 2 * m;
     const int x0 = px - half - m, y0 = py - half - m;
     s.warm.assign(std::size_t(n) * n * 3, 0.0f);
-    resample(img, cal_.h, x0, y0, n, opt_, s.warm.data());
-    // The K x K window itself must be seen. H maps its square to a convex quadrilateral, so
-    // the four corners inside the (convex) image suffice.
+    resample(img, cal_, x0, y0, n, opt_, s.warm.data());
+    // The K x K window itself must be seen. H maps its square to a convex quadrilateral (the
+    // lens bends its edges by far less than a pixel across a window), so the four corners
+    // inside the (convex) image suffice.
     for (double cy : {py - half - 0.5, py + half + 0.5})
       for (double cx : {px - half - 0.5, px + half + 0.5}) {
-        const cv::Point2d c = geometry::apply(cal_.h, {cx, cy});
+        const cv::Point2d c = cal_.to_camera({cx, cy});
         if (!(c.x >= 0 && c.y >= 0 && c.x <= img.width - 1 && c.y <= img.height - 1)) return false;
       }
-    // Camera pixels whose footprint may meet the (K + 2m) window: its corners through H.
+    // Camera pixels whose footprint may meet the (K + 2m) window: its corners through the
+    // mapping, a pixel further for the lens's bending of the edges.
     double lo_x = HUGE_VAL, lo_y = HUGE_VAL, hi_x = -HUGE_VAL, hi_y = -HUGE_VAL;
-    for (double cy : {y0 - 0.5, y0 + n - 0.5})
-      for (double cx : {x0 - 0.5, x0 + n - 0.5}) {
-        const cv::Point2d c = geometry::apply(cal_.h, {cx, cy});
+    for (double cy : {y0 - 1.5, y0 + n + 0.5})
+      for (double cx : {x0 - 1.5, x0 + n + 0.5}) {
+        const cv::Point2d c = cal_.to_camera({cx, cy});
         lo_x = std::min(lo_x, c.x), hi_x = std::max(hi_x, c.x);
         lo_y = std::min(lo_y, c.y), hi_y = std::max(hi_y, c.y);
       }
@@ -176,7 +175,7 @@ class Inverter {
         s.start.push_back(std::uint32_t(s.col.size()));
         for (int c = 0; c < 3; ++c) {
           s.b.push_back(img.at(x, y, c) * opt_.white_balance[c]);
-          s.use.push_back(!native_[c] || acquire::cfa_channel(opt_.cfa, x, y) == c);
+          s.use.push_back(!native_[c] || camera::cfa_channel(opt_.cfa, x, y) == c);
         }
       }
     const std::size_t rows = s.start.size() - 1, unknowns = std::size_t(n) * n;
@@ -380,7 +379,7 @@ class Inverter {
 
   const geometry::Calibration& cal_;
   const ExtractOptions& opt_;
-  sim::CameraOptics optics_;
+  camera::CameraOptics optics_;
   std::array<bool, 3> dense_{}, native_{};
   bool coupled_ = false;
 };
@@ -397,8 +396,9 @@ bool ExtractOptions::IsValid(std::string* error) const {
   if (supersample < 1 || supersample > 16)
     return fail("supersample must be in 1..16, got " + std::to_string(supersample));
   if (!(pixel_pitch_mm > 0)) return fail("the pixel pitch must be positive");
-  if (!(psf_sigma_px >= 0) || psf_sigma_px > 10)
-    return fail("the PSF sigma must be in 0..10 camera pixels, got " + std::to_string(psf_sigma_px));
+  if (std::string why; !psf.IsValid(&why)) return fail(why);
+  if (!(defocus_px >= 0) || defocus_px > 5)
+    return fail("the projector defocus must be in 0..5 projector pixels, got " + std::to_string(defocus_px));
   if (margin < 0 || margin > 8) return fail("the margin must be in 0..8, got " + std::to_string(margin));
   if (!(tikhonov >= 0) || !std::isfinite(tikhonov))
     return fail("the Tikhonov weight must be non-negative and finite");
@@ -417,7 +417,8 @@ std::array<double, 3> mean_white(const exr::Image& white, const geometry::Calibr
   long n = 0;
   for (int y = 0; y < white.height; ++y)
     for (int x = 0; x < white.width; ++x) {
-      const cv::Point2d p = geometry::apply(cal.h_inv, {double(x), double(y)});
+      const cv::Point2d p = cal.to_projector({double(x), double(y)});
+      if (!std::isfinite(p.x)) continue;
       const int px = int(std::lround(p.x)), py = int(std::lround(p.y));
       if (!roi.contains(px, py)) continue;
       for (int c = 0; c < 3; ++c) sum[c] += white.at(x, y, c);
@@ -498,7 +499,7 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
 
   ExtractStats stats;
   stats.points = roi.w * roi.h;
-  // The camera model, once for the whole camera (sim/optics.h: ~0.2 s and a few MB for
+  // The camera model, once for the whole camera (camera/optics.h: ~0.2 s and a few MB for
   // small.json, ~2.5 s and ~90 MB for default.json).
   std::optional<Inverter> inverter;
   if (opt.invert) {
@@ -548,7 +549,7 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
               SolveResult& sr = solved[r * roi.w + col];
               ok = inverter->solve(img, px, py, scratch, dst, &sr);
             } else {
-              ok = response(img, cal.h, px, py, opt, dst);
+              ok = response(img, cal, px, py, opt, dst);
             }
             if (ok)
               valid[r * roi.w + col] = 1;
@@ -582,6 +583,21 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
     stats.residual_median = residuals[residuals.size() / 2];
   }
   return stats;
+}
+
+std::string sampling_expectation(double density) {
+  // docs/extract.md, "What a rig needs": marble, K = 15, the whole chain with the estimated
+  // camera model (density: camera pixels per projector pixel, area; median error).
+  struct Row {
+    double density, median;
+  };
+  static constexpr Row kStudy[] = {{1.21, 0.135}, {2.89, 0.060}, {6.25, 0.019}};
+  const Row* best = &kStudy[0];
+  for (const Row& r : kStudy)
+    if (std::fabs(std::log(r.density / density)) < std::fabs(std::log(best->density / density))) best = &r;
+  char b[120];
+  std::snprintf(b, sizeof b, "marble, K = 15: %.1f%% median at %.2f", 100 * best->median, best->density);
+  return b;
 }
 
 Comparison compare(const Reader& measured, const Reader& truth) {

@@ -23,7 +23,7 @@
 // Inverting the camera's blur (docs/extract.md has the method and the measurements). The
 // resampled value above is the image's mean over the footprint, and the image is the exit
 // radiance seen through the camera's pixel response s = box (x) G_sigma (pixel box and lens
-// PSF; sim/optics.h is the same model), then demosaiced: at ~1 camera pixel per projector
+// PSF; camera/optics.h is the same model), then demosaiced: at ~1 camera pixel per projector
 // pixel the lit pixel's peak, which holds most of Rd, leaks into its neighbours (45% median
 // error per response at small.json's geometry, 31% at default.json's). So by default each
 // response is the solution of a small regularised least-squares problem on the camera's model:
@@ -66,7 +66,8 @@
 #include <functional>
 #include <opencv2/core.hpp>
 
-#include "acquire/device.h"
+#include "camera/cfa.h"
+#include "camera/psf.h"
 #include "acquire/patterns.h"
 #include "geometry/homography.h"
 #include "io/exr.h"
@@ -91,18 +92,20 @@ struct ExtractOptions {
   std::array<double, 3> white_balance{1, 1, 1};
   double pixel_pitch_mm = 0.1;
   std::size_t memory_budget = std::size_t(512) << 20;  // bytes of buffered output rows
-  // The camera model of the inversion (above). psf_sigma_px: the lens blur's sigma in camera
-  // pixels (rig.json's camera.psf_sigma_px; 0 = pixel box only). invert = false gives the
-  // plain resampled values.
+  // The camera model of the inversion (above): the system's point spread (camera/psf.h, as
+  // psf-fit estimates it from the dot captures; all zero: the pixel box only) and the
+  // projector's defocus in projector pixels. The mapping is the calibration's. invert = false
+  // gives the plain resampled values.
   bool invert = true;
-  double psf_sigma_px = 0;
+  camera::Psf psf;
+  double defocus_px = 0;
   // The mosaic the images were demosaiced from (the EXR's `cfa`): a channel whose own samples
   // number at least native_density per unknown (J times its share of the mosaic, J = camera
   // pixels per projector pixel) is fitted to the pixels that measured it, not to the
   // demosaic's interpolation; a sparser one is coupled (below) or, with coupling 0, fitted to
   // every pixel of the demosaiced image. kMono (unknown layout): every pixel counts for every
   // channel, no coupling; set it from the EXR to get the figures of docs/extract.md.
-  acquire::Cfa cfa = acquire::Cfa::kMono;
+  camera::Cfa cfa = camera::Cfa::kMono;
   double native_density = 1.0;
   // > 0 (with cfa set) and red or blue sparser than native_density: every channel is fitted to
   // its own samples, all three together, with the prior mu ||rho_c x_c - x_G||^2 (c: the
@@ -151,6 +154,14 @@ Info extract_info(const acquire::PatternSet& set, const ExtractOptions& opt);
 ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::Calibration& cal,
                                const ImageSource& source, Writer& out, const ExtractOptions& opt,
                                const Progress& progress = {});
+
+// The sampling below which the calibration warns (camera pixels per projector pixel, area):
+// there the inversion misses a 3% median error per response on the virtual rig's marble.
+constexpr double kCoarseSampling = 4.0;
+
+// What the sampling study of docs/extract.md measured nearest to `density` (camera pixels per
+// projector pixel, area), as a phrase for messages: "marble, K = 15: 13.5% median at 1.46".
+std::string sampling_expectation(double density);
 
 struct Comparison {
   int points = 0;  // points valid in both

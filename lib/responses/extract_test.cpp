@@ -43,7 +43,8 @@ Figures extract(const std::string& material, double scale = 0) {
   fixture::capture(so, s);
   ExtractOptions opt;
   opt.kernel_size = 15;
-  opt.psf_sigma_px = s.rig.camera.psf_sigma_px;
+  opt.psf = s.rig.camera.psf();
+  opt.defocus_px = s.rig.projector.defocus_px;
   opt.cfa = s.rig.camera.cfa;
   Figures f;
   f.inverted = fixture::extract_and_compare(s, opt, &f.stats);
@@ -104,7 +105,7 @@ TEST(ExtractResponses, RefusesKernelAboveSpacingAndIncompleteSets) {
   popt.projector = {256, 192};
   popt.spacing = 5;
   acquire::PatternSet set = acquire::plan_patterns(popt);
-  geometry::Calibration cal{cv::Matx33d::eye(), cv::Matx33d::eye(), {256, 192}, {256, 192}};
+  geometry::Calibration cal = camera::pinhole(cv::Matx33d::eye(), {256, 192}, {256, 192});
   ExtractOptions opt;
   opt.kernel_size = 7;
   const fs::path out = fs::temp_directory_path() / ("tl-extract-err-" + std::to_string(::getpid()) + ".h5");
@@ -130,7 +131,7 @@ TEST(ExtractResponses, RefusesKernelAboveSpacingAndIncompleteSets) {
   EXPECT_THROW(white_balance_gains({1, 0, 1}, {1, 1, 1}), Error);
   // The inversion's options are checked before anything is read.
   for (auto edit : std::vector<std::function<void(ExtractOptions&)>>{
-           [](ExtractOptions& o) { o.psf_sigma_px = -1; }, [](ExtractOptions& o) { o.margin = -1; },
+           [](ExtractOptions& o) { o.psf.sigma_px = -1; }, [](ExtractOptions& o) { o.margin = -1; },
            [](ExtractOptions& o) { o.tikhonov = NAN; }, [](ExtractOptions& o) { o.max_iterations = 0; },
            [](ExtractOptions& o) { o.tolerance = 0; }}) {
     ExtractOptions bad = opt;

@@ -40,7 +40,7 @@ cv::Mat capture_rate(VirtualRig& rig, const cv::Mat& pattern, const CrudeHdrOpti
 }
 
 exr::Image flat_fielded_rgb(const cv::Mat& rate, const cv::Mat& black, const cv::Mat& flat,
-                            acquire::Cfa cfa) {
+                            camera::Cfa cfa) {
   const int w = rate.cols, h = rate.rows;
   std::vector<float> mosaic(std::size_t(w) * h);
   // Camera pixels outside the projector's image see no light at all: their flat field is
@@ -56,7 +56,7 @@ exr::Image flat_fielded_rgb(const cv::Mat& rate, const cv::Mat& black, const cv:
     }
   exr::Image out(w, h, 3);
   demosaic::demosaic(mosaic.data(), w, h, cfa, out.pixels.data());
-  out.attributes["source_cfa"] = acquire::cfa_name(cfa);  // as demosaic_image records it
+  out.attributes["source_cfa"] = camera::cfa_name(cfa);  // as demosaic_image records it
   return out;
 }
 

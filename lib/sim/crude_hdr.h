@@ -29,6 +29,6 @@ cv::Mat capture_rate(VirtualRig& rig, const cv::Mat& pattern, const CrudeHdrOpti
 // on the white cover; pixels whose flat field is below 2% of its 99th percentile (outside the projector's
 // image) become 0.
 exr::Image flat_fielded_rgb(const cv::Mat& rate, const cv::Mat& black, const cv::Mat& flat,
-                            acquire::Cfa cfa);
+                            camera::Cfa cfa);
 
 }  // namespace tl::sim

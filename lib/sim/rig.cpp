@@ -153,10 +153,10 @@ io::Json vignetting_json(const Vignetting& v) {
   return {{"model", "rational"}, {"k", v.k}};
 }
 
-acquire::Cfa read_cfa(Section& s) {
+camera::Cfa read_cfa(Section& s) {
   const std::string name = s.string("cfa", "RGGB");
   try {
-    return acquire::parse_cfa(name);
+    return camera::parse_cfa(name);
   } catch (const Error&) {
     s.fail("cfa", "is " + quote(name) + "; use RGGB, BGGR, GRBG, GBRG or mono");
   }
@@ -189,6 +189,21 @@ CameraOptions read_camera(Section s) {
   c.shot_noise = s.boolean("shot_noise", c.shot_noise);
   c.black_offset_dn = s.number("black_offset_dn", c.black_offset_dn);
   c.psf_sigma_px = s.number("psf_sigma_px", c.psf_sigma_px);
+  if (s.has("psf")) {
+    Section psf = s.section("psf");
+    c.psf_growth = psf.number("growth", 0);
+    c.psf_halo_weight = psf.number("halo_weight", 0);
+    c.psf_halo_sigma_px = psf.number("halo_sigma_px", 0);
+    psf.finish();
+  }
+  if (s.has("distortion")) {
+    Section d = s.section("distortion");
+    c.distortion.k1 = d.number("k1", 0);
+    c.distortion.k2 = d.number("k2", 0);
+    c.distortion.p1 = d.number("p1", 0);
+    c.distortion.p2 = d.number("p2", 0);
+    d.finish();
+  }
   if (s.has("vignetting")) c.vignetting = read_vignetting(s.section("vignetting"));
   c.readout_s = s.number("readout_s", c.readout_s);
   c.exposure_min_s = s.number("exposure_min_s", c.exposure_min_s);
@@ -221,6 +236,8 @@ ProjectorOptions read_projector(Section s) {
   p.white = s.numbers<3>("white", p.white);
   p.contrast = s.number("contrast", p.contrast);
   if (s.has("vignetting")) p.vignetting = read_vignetting(s.section("vignetting"));
+  p.defocus_px = s.number("defocus_px", p.defocus_px);
+  p.gamma = s.number("gamma", p.gamma);
   s.finish();
   return p;
 }
@@ -344,7 +361,7 @@ bool CameraOptions::IsValid(std::string* error) const {
   if (resolution.w < 1 || resolution.h < 1 || resolution.w > 65536 || resolution.h > 65536)
     return fail("resolution",
                 "is " + to_string(resolution) + "; it must be [W, H] with W, H in 1..65536");
-  if (cfa != acquire::Cfa::kMono && (resolution.w % 2 || resolution.h % 2))
+  if (cfa != camera::Cfa::kMono && (resolution.w % 2 || resolution.h % 2))
     return fail("resolution",
                 "is " + to_string(resolution) +
                     "; a colour filter array tiles 2x2 blocks, so W and H must be even");
@@ -365,6 +382,11 @@ bool CameraOptions::IsValid(std::string* error) const {
                                        std::to_string(saturation()) + ")");
   if (!(nonnegative(psf_sigma_px) && psf_sigma_px <= 5))
     return fail("psf_sigma_px", "is " + num(psf_sigma_px) + "; it must be in [0, 5] pixels");
+  if (std::string why; !psf().IsValid(&why)) return fail("psf", "is not valid: " + why);
+  if (std::string why; !distortion.IsValid(&why)) {
+    *error = "camera.distortion." + why;
+    return false;
+  }
   if (!nonnegative(vignetting.k))
     return fail("vignetting.k", "is " + num(vignetting.k) + "; it must be >= 0");
   if (!nonnegative(readout_s))
@@ -400,7 +422,17 @@ bool ProjectorOptions::IsValid(std::string* error) const {
     return fail("contrast", "is " + num(contrast) + "; it must be >= 1 (full white / full black)");
   if (!(std::isfinite(vignetting.k) && vignetting.k >= 0))
     return fail("vignetting.k", "is " + num(vignetting.k) + "; it must be >= 0");
+  if (!(std::isfinite(defocus_px) && defocus_px >= 0 && defocus_px <= 5))
+    return fail("defocus_px", "is " + num(defocus_px) + "; it must be in [0, 5] projector pixels");
+  if (!(std::isfinite(gamma) && gamma >= 0.2 && gamma <= 5))
+    return fail("gamma", "is " + num(gamma) + "; it must be in [0.2, 5]");
   return true;
+}
+
+camera::Mapping RigOptions::mapping() const {
+  camera::Mapping m = camera::pinhole(homography(), projector.resolution, camera.resolution);
+  m.distortion = camera.distortion;
+  return m;
 }
 
 cv::Matx33d GeometryOptions::homography(Size projector, Size camera) const {
@@ -464,9 +496,10 @@ bool RigOptions::IsValid(std::string* error) const {
           "geometry maps the projector ROI corner (" + num(q[0]) + ", " + num(q[1]) +
           ") beyond the camera's horizon; " +
           (g.explicit_matrix ? "check geometry.matrix's last row" : "reduce geometry.perspective"));
+  const camera::Mapping lens = mapping();
   for (const auto& q : corners) {
-    const cv::Vec3d m = h * cv::Vec3d(q[0], q[1], 1);
-    const double x = m[0] / m[2], y = m[1] / m[2];
+    const cv::Point2d at = lens.to_camera({q[0], q[1]});
+    const double x = at.x, y = at.y;
     if (x < -0.5 || y < -0.5 || x > c.w - 0.5 || y > c.h - 0.5)
       return fail("geometry maps the projector ROI " + to_string(roi) + " partly outside the " +
                   to_string(c) + " camera (corner (" + num(q[0]) + ", " + num(q[1]) +
@@ -525,7 +558,7 @@ io::Json rig_to_json(const RigOptions& rig) {
   cam["serial"] = c.serial;
   cam["resolution"] = {c.resolution.w, c.resolution.h};
   cam["bit_depth"] = c.bit_depth;
-  cam["cfa"] = acquire::cfa_name(c.cfa);
+  cam["cfa"] = camera::cfa_name(c.cfa);
   cam["sensitivity"] = c.sensitivity;
   cam["gain_sigma"] = c.gain_sigma;
   cam["read_noise_dn"] = c.read_noise_dn;
@@ -533,6 +566,12 @@ io::Json rig_to_json(const RigOptions& rig) {
   cam["shot_noise"] = c.shot_noise;
   cam["black_offset_dn"] = c.black_offset_dn;
   cam["psf_sigma_px"] = c.psf_sigma_px;
+  if (c.psf_growth != 0 || c.psf_halo_weight != 0)
+    cam["psf"] = {{"growth", c.psf_growth}, {"halo_weight", c.psf_halo_weight},
+                  {"halo_sigma_px", c.psf_halo_sigma_px}};
+  if (!c.distortion.none())
+    cam["distortion"] = {{"k1", c.distortion.k1}, {"k2", c.distortion.k2}, {"p1", c.distortion.p1},
+                         {"p2", c.distortion.p2}};
   cam["vignetting"] = vignetting_json(c.vignetting);
   cam["readout_s"] = c.readout_s;
   cam["exposure_min_s"] = c.exposure_min_s;
@@ -547,6 +586,8 @@ io::Json rig_to_json(const RigOptions& rig) {
   proj["white"] = p.white;
   proj["contrast"] = p.contrast;
   proj["vignetting"] = vignetting_json(p.vignetting);
+  if (p.defocus_px != 0) proj["defocus_px"] = p.defocus_px;
+  if (p.gamma != 1) proj["gamma"] = p.gamma;
   const GeometryOptions& g = rig.geometry;
   io::Json& geo = doc["geometry"];
   if (g.explicit_matrix) {

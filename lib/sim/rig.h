@@ -17,7 +17,9 @@
 #include <opencv2/core.hpp>
 #include <string>
 
-#include "acquire/device.h"
+#include "camera/cfa.h"
+#include "camera/lens.h"
+#include "camera/psf.h"
 #include "io/manifest.h"
 #include "util/types.h"
 
@@ -55,7 +57,7 @@ struct CameraOptions {
   std::string serial = "VC-0001";  // also seeds the fixed per-pixel gain pattern
   Size resolution{1392, 1040};
   int bit_depth = 10;  // 8..16; saturation at 2^bit_depth - 1
-  acquire::Cfa cfa = acquire::Cfa::kRGGB;
+  camera::Cfa cfa = camera::Cfa::kRGGB;
 
   // Sensor (virtual camera). Signal in DN = sensitivity * exposure * gain * vignetting *
   // radiance; docs/rig.md has the whole chain.
@@ -65,7 +67,13 @@ struct CameraOptions {
   double electrons_per_dn = 16;  // conversion gain: shot noise variance = signal / this
   bool shot_noise = true;
   double black_offset_dn = 32;  // pedestal added to every pixel
-  double psf_sigma_px = 0.5;    // Gaussian lens / anti-alias filter blur, camera pixels
+  // The point spread (camera/psf.h): a Gaussian core of psf_sigma_px at the image centre
+  // (lens and anti-alias filter), growing to psf_sigma_px (1 + psf.growth) in the corners,
+  // plus a halo of psf.halo_weight of the light with sigma psf.halo_sigma_px.
+  double psf_sigma_px = 0.5;
+  double psf_growth = 0, psf_halo_weight = 0, psf_halo_sigma_px = 0;
+  // Lens distortion (camera/lens.h): x_cam = distort(H x_proj). None by default.
+  camera::Distortion distortion;
   Vignetting vignetting{0.15};
   double readout_s = 0.05;  // added to the virtual clock after each exposure
   double exposure_min_s = 1e-5;
@@ -73,6 +81,7 @@ struct CameraOptions {
   double exposure_step_s = 1e-6;  // exposures are rounded to multiples of this (0: none)
 
   int saturation() const { return (1 << bit_depth) - 1; }
+  camera::Psf psf() const { return {psf_sigma_px, psf_growth, psf_halo_weight, psf_halo_sigma_px}; }
   bool IsValid(std::string* error) const;
 };
 
@@ -87,6 +96,12 @@ struct ProjectorOptions {
   // Full white / full black: a black pattern still emits white / contrast everywhere.
   double contrast = 2000;
   Vignetting vignetting{0.1};
+  // Defocus: the light of one pixel lands on the scene spread by a Gaussian of this sigma, in
+  // projector pixels (camera/psf.h: defocus_taps). 0: sharp.
+  double defocus_px = 0;
+  // Response to the pattern's value: light = value^gamma (normalised). Binary patterns (all
+  // of a recipe's) do not see it; 1: linear.
+  double gamma = 1;
 
   bool IsValid(std::string* error) const;
 };
@@ -133,6 +148,8 @@ struct RigOptions {
   cv::Matx33d homography() const {
     return geometry.homography(projector.resolution, camera.resolution);
   }
+  // The true projector -> camera mapping: the homography bent by the lens.
+  camera::Mapping mapping() const;
   // Checks every field and the combination (a homography that is singular, or that maps the
   // ROI off the camera or beyond the horizon). False with a message naming the field
   // ("camera.read_noise_dn is -1; it must be >= 0").

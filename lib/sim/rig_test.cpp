@@ -32,7 +32,7 @@ TEST(Rig, ExampleRigsAreValidAndDescribeThePapersRig) {
   EXPECT_EQ(d.camera.resolution, (Size{1392, 1040}));
   EXPECT_EQ(d.camera.bit_depth, 10);
   EXPECT_EQ(d.camera.saturation(), 1023);
-  EXPECT_EQ(d.camera.cfa, acquire::Cfa::kRGGB);
+  EXPECT_EQ(d.camera.cfa, camera::Cfa::kRGGB);
   EXPECT_EQ(d.projector.resolution, (Size{1024, 768}));
   EXPECT_EQ(d.projector.refresh_hz, 30);
   EXPECT_EQ(d.projector.contrast, 2000);

@@ -49,7 +49,7 @@ class VirtualCamera final : public acquire::Camera {
   explicit VirtualCamera(std::shared_ptr<VirtualRig> rig) : rig_(std::move(rig)) {}
   std::string model() const override { return rig_->options().camera.model; }
   std::string serial() const override { return rig_->options().camera.serial; }
-  acquire::Cfa cfa() const override { return rig_->options().camera.cfa; }
+  camera::Cfa cfa() const override { return rig_->options().camera.cfa; }
   int bit_depth() const override { return rig_->options().camera.bit_depth; }
   Size resolution() const override { return rig_->options().camera.resolution; }
   void set_exposure(double seconds) override { rig_->set_exposure(seconds); }
@@ -78,7 +78,7 @@ VirtualRig::VirtualRig(const RigOptions& rig, std::uint64_t seed)
       seed_(seed),
       h_(opt_.homography()),
       h_inv_(normalised(h_.inv())),
-      optics_(h_, opt_.projector.resolution, opt_.camera.resolution, opt_.camera.psf_sigma_px) {
+      optics_(opt_.mapping(), opt_.camera.psf()) {
   const CameraOptions& cam = opt_.camera;
   const ProjectorOptions& proj = opt_.projector;
 
@@ -106,7 +106,7 @@ VirtualRig::VirtualRig(const RigOptions& rig, std::uint64_t seed)
       gain_.at<float>(y, x) = static_cast<float>(gain);
       response_.at<float>(y, x) = static_cast<float>(cam.sensitivity * gain * vc.at<float>(y, x));
       channel_.at<std::uint8_t>(y, x) =
-          static_cast<std::uint8_t>(acquire::cfa_channel(cam.cfa, x, y));
+          static_cast<std::uint8_t>(camera::cfa_channel(cam.cfa, x, y));
     }
   }
 
@@ -185,6 +185,7 @@ void VirtualRig::show(const cv::Mat& image) {
                     to_string(r) + ")");
   std::lock_guard lock(mutex_);
   image.convertTo(pattern_, CV_32F, image.type() == CV_8UC1 ? 1.0 / 255 : 1.0 / 65535);
+  if (opt_.projector.gamma != 1) cv::pow(pattern_, opt_.projector.gamma, pattern_);
   scene_valid_ = camera_valid_ = signal_valid_ = false;
 }
 
@@ -224,7 +225,12 @@ cv::Mat VirtualRig::light_locked() const {
     cv::Vec3f* out = light.ptr<cv::Vec3f>(y);
     for (int x = 0; x < light.cols; ++x) out[x] = base[x] * (b + (1 - b) * f[x]);
   }
-  return light;
+  return camera::apply_defocus(light, opt_.projector.defocus_px);
+}
+
+cv::Mat VirtualRig::background_light_locked() const {
+  const float b = static_cast<float>(1 / opt_.projector.contrast);
+  return camera::apply_defocus(base_light_ * b, opt_.projector.defocus_px);
 }
 
 void VirtualRig::ensure_scene() const {
@@ -236,9 +242,8 @@ void VirtualRig::ensure_scene() const {
     // Transport is linear in the light, so the background (every pixel at white / contrast,
     // which would make every pattern dense) is transported once and added; the pattern's own
     // light is zero outside its lit pixels, which exitance() skips.
-    const float b = static_cast<float>(1 / opt_.projector.contrast);
     if (sample_background_.empty())
-      sample_background_ = responses::exitance(*sample_, base_light_ * b);
+      sample_background_ = responses::exitance(*sample_, background_light_locked());
     if (cv::countNonZero(pattern_) == 0) {
       sample_signal_ = cv::Mat::zeros(base_light_.size(), CV_32FC3);
       scene_radiance_ = sample_background_.clone();
@@ -259,7 +264,7 @@ cv::Mat VirtualRig::lit_locked() const {
     cv::Vec3f* out = lit.ptr<cv::Vec3f>(y);
     for (int x = 0; x < lit.cols; ++x) out[x] = base[x] * ((1 - b) * f[x]);
   }
-  return lit;
+  return camera::apply_defocus(lit, opt_.projector.defocus_px);
 }
 
 cv::Mat VirtualRig::rate_of(const cv::Mat& camera_radiance) const {
@@ -299,14 +304,13 @@ void VirtualRig::ensure_signal() const {
 
 void VirtualRig::ensure_background() const {
   if (background_valid_) return;
-  const float b = static_cast<float>(1 / opt_.projector.contrast);
   cv::Mat scene;
   if (opt_.scene.kind == SceneKind::kCover) {
     const auto& a = opt_.scene.cover_albedo;
-    cv::multiply(base_light_ * b, cv::Scalar(a[0], a[1], a[2]), scene);
+    cv::multiply(background_light_locked(), cv::Scalar(a[0], a[1], a[2]), scene);
   } else {
     if (sample_background_.empty())
-      sample_background_ = responses::exitance(*sample_, base_light_ * b);
+      sample_background_ = responses::exitance(*sample_, background_light_locked());
     scene = sample_background_;
   }
   background_rate_ = rate_of(optics_.image(scene));
@@ -317,7 +321,7 @@ void VirtualRig::ensure_vp_seen() const {
   if (!vp_seen_.empty()) return;
   cv::Mat rgb;
   cv::merge(std::vector<cv::Mat>{vp_, vp_, vp_}, rgb);
-  cv::extractChannel(optics_.image(rgb), vp_seen_, 0);
+  cv::extractChannel(optics_.image(camera::apply_defocus(rgb, opt_.projector.defocus_px)), vp_seen_, 0);
 }
 
 acquire::Frame VirtualRig::grab() {
@@ -456,14 +460,14 @@ cv::Mat VirtualRig::projector_vignetting_seen() const {
 
 cv::Mat flat_fielded_radiance(const VirtualRig& rig, double min_relative) {
   const RigOptions& o = rig.options();
-  const acquire::Cfa cfa = o.camera.cfa;
+  const camera::Cfa cfa = o.camera.cfa;
   const cv::Mat flat = rig.flat_rate();
   const cv::Mat v = rig.projector_vignetting_seen();
   const cv::Mat e = rig.signal_radiance();
   std::array<double, 3> sum{}, n{};
   for (int y = 0; y < flat.rows; ++y)
     for (int x = 0; x < flat.cols; ++x) {
-      const int c = acquire::cfa_channel(cfa, x, y);
+      const int c = camera::cfa_channel(cfa, x, y);
       sum[c] += flat.at<float>(y, x);
       n[c] += 1;
     }
@@ -477,7 +481,7 @@ cv::Mat flat_fielded_radiance(const VirtualRig& rig, double min_relative) {
   cv::Mat out(e.size(), CV_32FC3);
   for (int y = 0; y < out.rows; ++y)
     for (int x = 0; x < out.cols; ++x) {
-      const int own = acquire::cfa_channel(cfa, x, y);
+      const int own = camera::cfa_channel(cfa, x, y);
       const bool usable = mean[own] > 0 && flat.at<float>(y, x) / mean[own] >= min_relative;
       const float vs = v.at<float>(y, x);
       cv::Vec3f r(0, 0, 0);

@@ -22,7 +22,7 @@
 #include <opencv2/core.hpp>
 
 #include "acquire/device.h"
-#include "sim/optics.h"
+#include "camera/optics.h"
 #include "sim/rig.h"
 
 namespace tl::responses {
@@ -118,6 +118,7 @@ class VirtualRig {
   void open_responses();
   cv::Mat light_locked() const;
   cv::Mat lit_locked() const;      // the pattern's own light, light - white * v_p / contrast
+  cv::Mat background_light_locked() const;  // white * v_p / contrast, defocused
   void ensure_signal() const;      // signal_radiance_ and signal_rate_
   void ensure_background() const;  // background_rate_
   void ensure_vp_seen() const;     // vp_seen_
@@ -126,7 +127,7 @@ class VirtualRig {
   RigOptions opt_;
   std::uint64_t seed_;
   cv::Matx33d h_, h_inv_;
-  CameraOptics optics_;
+  camera::CameraOptics optics_;
   cv::Mat base_light_;  // CV_32FC3 projector res.: white * v_p (full-white light)
   cv::Mat response_;    // CV_32FC1 camera res.: sensitivity * gain * v_c
   cv::Mat channel_;     // CV_8UC1 camera res.: CFA channel of each pixel

@@ -36,12 +36,12 @@ cv::Mat one_pixel(Size s, int x, int y, bool sixteen_bit = false) {
 }
 
 // Mean of the frame's pixels in `r` whose CFA channel is `channel` (-1: all).
-double region_mean(const acquire::Frame& f, Rect r, acquire::Cfa cfa, int channel = -1) {
+double region_mean(const acquire::Frame& f, Rect r, camera::Cfa cfa, int channel = -1) {
   double s = 0;
   int n = 0;
   for (int y = r.y; y < r.y + r.h; ++y)
     for (int x = r.x; x < r.x + r.w; ++x)
-      if (channel < 0 || acquire::cfa_channel(cfa, x, y) == channel) {
+      if (channel < 0 || camera::cfa_channel(cfa, x, y) == channel) {
         s += f.pixels[std::size_t(y) * f.width + x];
         ++n;
       }
@@ -280,7 +280,7 @@ TEST(VirtualRig, TheDevicesShareOneScene) {
   const RigOptions o = small_rig();
   VirtualDevices d = make_virtual_devices(o, 1);
   EXPECT_EQ(d.camera->resolution(), o.camera.resolution);
-  EXPECT_EQ(d.camera->cfa(), acquire::Cfa::kRGGB);
+  EXPECT_EQ(d.camera->cfa(), camera::Cfa::kRGGB);
   EXPECT_EQ(d.camera->bit_depth(), 10);
   EXPECT_EQ(d.camera->serial(), o.camera.serial);
   EXPECT_EQ(d.camera->model(), o.camera.model);
@@ -449,7 +449,7 @@ TEST(VirtualRig, SignalAndBackgroundSplitTheRate) {
   double sum[3] = {0, 0, 0}, n[3] = {0, 0, 0};
   for (int y = 0; y < flat.rows; ++y)
     for (int x = 0; x < flat.cols; ++x) {
-      const int ch = acquire::cfa_channel(o.camera.cfa, x, y);
+      const int ch = camera::cfa_channel(o.camera.cfa, x, y);
       sum[ch] += flat.at<float>(y, x);
       n[ch] += 1;
       // The flat is what the fixed maps say it is.

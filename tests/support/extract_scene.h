@@ -79,7 +79,7 @@ inline void capture(const SceneOptions& o, Scene& s) {
   popt.dot_spacing = 13;
   s.set = acquire::plan_patterns(popt);
   sim::VirtualRig rig(s.rig, o.seed);
-  s.cal = {rig.homography(), rig.inverse_homography(), s.rig.projector.resolution, s.rig.camera.resolution};
+  s.cal = s.rig.mapping();
   rig.set_scene(sim::SceneKind::kCover);
   const cv::Mat white = sim::capture_rate(rig, acquire::render_pattern(s.set, s.set.find("white")));
   const cv::Mat black_cover = sim::capture_rate(rig, acquire::render_pattern(s.set, s.set.find("black")));

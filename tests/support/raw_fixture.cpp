@@ -113,7 +113,7 @@ int main(int argc, char** argv) {
       throw UsageError("--corrupt: unknown kind " + quote(corrupt));
     bool known = true;
     try {
-      o.cfa = acquire::parse_cfa(cfa);
+      o.cfa = camera::parse_cfa(cfa);
     } catch (const Error&) {
       known = false;
     }

@@ -25,7 +25,7 @@ namespace tl::synth {
 
 struct SynthOptions {
   int width = 64, height = 48;
-  acquire::Cfa cfa = acquire::Cfa::kRGGB;
+  camera::Cfa cfa = camera::Cfa::kRGGB;
   int bit_depth = 10;
   std::vector<double> exposures = {1 / 30.0,  2 / 30.0,  4 / 30.0, 8 / 30.0,
                                    16 / 30.0, 32 / 30.0, 60 / 30.0};
@@ -44,7 +44,7 @@ inline double true_rate(const SynthOptions& o, int x, int y) {
   const double cx = 0.5 * (o.width - 1), cy = 0.5 * (o.height - 1);
   const double corner = cx * cx + cy * cy;
   const double rho2 = corner > 0 ? ((x - cx) * (x - cx) + (y - cy) * (y - cy)) / corner : 0;
-  return o.rate(x, y) * o.colour_gain[acquire::cfa_channel(o.cfa, x, y)] * (1 - o.vignette * rho2);
+  return o.rate(x, y) * o.colour_gain[camera::cfa_channel(o.cfa, x, y)] * (1 - o.vignette * rho2);
 }
 
 inline acquire::RawBracket synth_bracket(const SynthOptions& o) {

@@ -59,8 +59,7 @@ void capture(const fs::path& rig_path, const fs::path& patterns, const fs::path&
 double check_homography(const fs::path& rig_path, const fs::path& file) {
   const sim::RigOptions opt = sim::read_rig(rig_path);
   const geometry::Calibration c = geometry::read_calibration(file);
-  const cv::Matx33d truth = opt.homography();
-  return geometry::compare_mappings(c.h, truth, opt.geometry.effective_roi(opt.projector.resolution)).rms_px;
+  return camera::compare_mappings(c, opt.mapping(), opt.geometry.effective_roi(opt.projector.resolution)).rms_px;
 }
 
 }  // namespace

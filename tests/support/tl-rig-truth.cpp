@@ -40,16 +40,16 @@ namespace fs = std::filesystem;
 
 namespace {
 
-exr::Image image_of(const cv::Mat& m, acquire::Cfa cfa) {
+exr::Image image_of(const cv::Mat& m, camera::Cfa cfa) {
   exr::Image img(m.cols, m.rows, m.channels());
   const cv::Mat c = m.isContinuous() ? m : m.clone();
   std::copy(c.ptr<float>(), c.ptr<float>() + img.pixels.size(), img.pixels.begin());
-  if (img.channels == 1) img.attributes["cfa"] = acquire::cfa_name(cfa);
+  if (img.channels == 1) img.attributes["cfa"] = camera::cfa_name(cfa);
   img.attributes["units"] = img.channels == 1 ? "DN/s" : "flat-fielded DN/s";
   return img;
 }
 
-cv::Mat mosaic_of(const cv::Mat& rgb, acquire::Cfa cfa) {
+cv::Mat mosaic_of(const cv::Mat& rgb, camera::Cfa cfa) {
   cv::Mat out(rgb.rows, rgb.cols, CV_32FC1);
   const cv::Mat c = rgb.isContinuous() ? rgb : rgb.clone();
   demosaic::mosaic(c.ptr<float>(), rgb.cols, rgb.rows, cfa, out.ptr<float>());
@@ -66,7 +66,7 @@ void render(const fs::path& rig_path, const fs::path& patterns, const std::strin
   if (!truth.empty()) rig.set_responses(truth);
   if (!scene.empty()) rig.set_scene(sim::parse_scene_kind(scene));
   rig.show(acquire::render_pattern(set, set.find(id)));
-  const acquire::Cfa cfa = opt.camera.cfa;
+  const camera::Cfa cfa = opt.camera.cfa;
   fs::create_directories(dir);
   for (const std::string& w : what) {
     cv::Mat m;
@@ -79,7 +79,7 @@ void render(const fs::path& rig_path, const fs::path& patterns, const std::strin
   }
 }
 
-std::vector<std::uint8_t> smooth_mask(const exr::Image& truth, acquire::Cfa cfa, double tol) {
+std::vector<std::uint8_t> smooth_mask(const exr::Image& truth, camera::Cfa cfa, double tol) {
   std::vector<float> mosaic(std::size_t(truth.width) * truth.height);
   demosaic::mosaic(truth.pixels.data(), truth.width, truth.height, cfa, mosaic.data());
   std::vector<float> ideal(truth.pixels.size());
@@ -103,15 +103,15 @@ void compare(const fs::path& got_path, const fs::path& truth_path, double above,
   std::vector<std::uint8_t> use(truth.pixels.size(), 1);
   if (sites) {
     if (truth.channels != 3) throw Error("--sites needs RGB images", "compare demosaiced images");
-    const acquire::Cfa cfa = acquire::parse_cfa(cfa_name);
+    const camera::Cfa cfa = camera::parse_cfa(cfa_name);
     for (int y = 0; y < truth.height; ++y)
       for (int x = 0; x < truth.width; ++x)
         for (int c = 0; c < 3; ++c)
-          use[(std::size_t(y) * truth.width + x) * 3 + c] = c == acquire::cfa_channel(cfa, x, y);
+          use[(std::size_t(y) * truth.width + x) * 3 + c] = c == camera::cfa_channel(cfa, x, y);
   }
   if (smooth > 0) {
     if (truth.channels != 3) throw Error("--smooth needs RGB images", "compare demosaiced images");
-    const std::vector<std::uint8_t> keep = smooth_mask(truth, acquire::parse_cfa(cfa_name), smooth);
+    const std::vector<std::uint8_t> keep = smooth_mask(truth, camera::parse_cfa(cfa_name), smooth);
     for (std::size_t i = 0; i < use.size(); ++i) use[i] = use[i] && keep[i];
   }
   for (int y = 0; y < truth.height; ++y)

@@ -82,7 +82,7 @@ int main(int argc, char** argv) {
     } else if (*mosaic) {
       const exr::Image truth = scene(width, height);
       exr::Image m(width, height, 1);
-      demosaic::mosaic(truth.pixels.data(), width, height, acquire::parse_cfa(cfa),
+      demosaic::mosaic(truth.pixels.data(), width, height, camera::parse_cfa(cfa),
                        m.pixels.data());
       if (!no_cfa) m.attributes["cfa"] = cfa_attribute.empty() ? cfa : cfa_attribute;
       exr::write(output, m);

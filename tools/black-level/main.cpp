@@ -67,7 +67,7 @@ int main(int argc, char** argv) {
     m.add_output(out, {std::size_t(black.height), std::size_t(black.width)}, "float32");
     m["width"] = black.width;
     m["height"] = black.height;
-    m["cfa"] = acquire::cfa_name(black.cfa);
+    m["cfa"] = camera::cfa_name(black.cfa);
     m["bit_depth"] = black.bit_depth;
     m["camera_model"] = black.camera_model;
     m["camera_serial"] = black.camera_serial;

@@ -123,7 +123,7 @@ int main(int argc, char** argv) {
                        std::size_t(bracket.width())},
                  "uint16");
     m["pattern"] = pattern_id;
-    m["cfa"] = acquire::cfa_name(bracket.cfa);
+    m["cfa"] = camera::cfa_name(bracket.cfa);
     m["bit_depth"] = bracket.bit_depth;
     m["camera"] = {{"model", bracket.camera_model}, {"serial", bracket.camera_serial}};
     io::Json exposures = io::Json::array();

@@ -22,7 +22,7 @@ const char* kExamples =
 
 // The mosaic's own manifest, when it has one: recorded as an input, and refused when it
 // names another layout than the file does (one of them was not made for the other).
-void check_input_manifest(const fs::path& manifest, acquire::Cfa cfa) {
+void check_input_manifest(const fs::path& manifest, camera::Cfa cfa) {
   io::Json doc;
   try {
     doc = io::Json::parse(io::read_file(manifest));
@@ -32,10 +32,10 @@ void check_input_manifest(const fs::path& manifest, acquire::Cfa cfa) {
                 "re-run the tool that wrote the mosaic, or remove the broken manifest");
   }
   if (doc.is_object() && doc.contains("cfa") && doc["cfa"].is_string() &&
-      doc["cfa"].get<std::string>() != acquire::cfa_name(cfa))
+      doc["cfa"].get<std::string>() != camera::cfa_name(cfa))
     throw Error("manifest " + quote(manifest.string()) + " says cfa " +
                     quote(doc["cfa"].get<std::string>()) + " but the mosaic's attribute says " +
-                    quote(acquire::cfa_name(cfa)),
+                    quote(camera::cfa_name(cfa)),
                 "the manifest belongs to another file; re-run the tool that wrote the mosaic");
 }
 
@@ -68,7 +68,7 @@ int main(int argc, char** argv) {
     io::check_not_input(manifest, {input, in_manifest, tool.standard().params_file});
 
     const exr::Image mosaic = exr::read(input);
-    const acquire::Cfa cfa = demosaic::mosaic_layout(mosaic, input.string());
+    const camera::Cfa cfa = demosaic::mosaic_layout(mosaic, input.string());
     std::error_code ec;
     const bool has_manifest = fs::is_regular_file(in_manifest, ec);
     if (has_manifest) check_input_manifest(in_manifest, cfa);
@@ -92,14 +92,14 @@ int main(int argc, char** argv) {
                  half ? "half" : "float32");
     m["width"] = rgb.width;
     m["height"] = rgb.height;
-    m["cfa"] = acquire::cfa_name(cfa);
+    m["cfa"] = camera::cfa_name(cfa);
     m.stats()["megapixels"] = double(rgb.width) * rgb.height / 1e6;
     m.timing()["demosaic_seconds"] = demosaic_seconds;
     m.timing()["seconds"] =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     m.write(manifest);
     tool.note(output.string() + ": " + std::to_string(rgb.width) + "x" +
-              std::to_string(rgb.height) + " RGB from a " + acquire::cfa_name(cfa) + " mosaic (" +
+              std::to_string(rgb.height) + " RGB from a " + camera::cfa_name(cfa) + " mosaic (" +
               method + (written == io::CommitResult::kUnchanged ? ", unchanged)" : ")"));
   });
 }

@@ -12,6 +12,7 @@
 #include "cli/parse.h"
 #include "cli/tool.h"
 #include "geometry/homography.h"
+#include "geometry/psf_fit.h"
 #include "io/exr.h"
 #include "io/manifest.h"
 #include "responses/extract.h"
@@ -103,8 +104,14 @@ int main(int argc, char** argv) {
               "invert: fit each response to the camera model (docs/extract.md); resample: the "
               "footprint-averaged values only")
       ->check(CLI::IsMember({"invert", "resample"}));
-  tool.option("--psf-sigma", opt.psf_sigma_px,
-              "Lens blur of the camera model, Gaussian sigma in camera pixels (0: pixel box only)");
+  fs::path psf_path;
+  double psf_sigma = -1;
+  tool.option("--psf", psf_path,
+              "psf.json from psf-fit: the system's blur the inversion undoes (without it, or "
+              "--psf-sigma, the pixel box only)");
+  tool.option("--psf-sigma", psf_sigma,
+              "Override: a single Gaussian of this sigma in camera pixels instead of --psf's model "
+              "(0: the pixel box only)");
   tool.option("--cfa", cfa_text,
               "Mosaic layout the captures were demosaiced from (auto: their source_cfa attribute)");
   tool.option("--tikhonov", opt.tikhonov, "Regularisation weight of the inversion, relative");
@@ -115,7 +122,7 @@ int main(int argc, char** argv) {
     const auto start = std::chrono::steady_clock::now();
     const fs::path out = tool.standard().output;
     const fs::path params = tool.standard().params_file;
-    const std::initializer_list<fs::path> inputs = {patterns_path, homography_path, white_path,
+    const std::initializer_list<fs::path> inputs = {patterns_path, homography_path, psf_path, white_path,
                                                     truth_path, params};
     io::check_output(out, tool.standard().overwrite, inputs);
     io::check_output(io::manifest_path(out), true, inputs);
@@ -130,24 +137,49 @@ int main(int argc, char** argv) {
     const acquire::PatternSet set = acquire::pattern_set_from_json(
         io::read_manifest(patterns_path, "patterns"), patterns_path.string());
     const geometry::Calibration cal = geometry::read_calibration(homography_path);
+    if (!psf_path.empty() && psf_sigma >= 0)
+      throw UsageError("--psf and --psf-sigma both give the blur", "pass one of them");
+    if (!psf_path.empty()) {
+      const geometry::PsfModel model = geometry::read_psf_model(psf_path);
+      opt.psf = model.psf;
+      opt.defocus_px = model.defocus_px;
+    } else if (psf_sigma >= 0) {
+      opt.psf = camera::Psf{psf_sigma, 0, 0, 0};
+    } else if (method == "invert") {
+      tool.note("note: no --psf given; the inversion models the pixel box alone (run psf-fit on the dot "
+                  "captures for the system's blur)");
+    }
     if (opt.kernel_size == 0) opt.kernel_size = default_kernel(set.spacing);
     opt.invert = method == "invert";
     if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
     const std::vector<fs::path> images = grid_images(set, images_dir);
     if (cfa_text != "auto") {
-      opt.cfa = acquire::parse_cfa(cfa_text);
+      opt.cfa = camera::parse_cfa(cfa_text);
     } else {
       const exr::Image first = exr::read(images.front());
       const auto it = first.attributes.find("source_cfa");
-      opt.cfa = it == first.attributes.end() ? acquire::Cfa::kMono : acquire::parse_cfa(it->second);
-      if (opt.invert && opt.cfa == acquire::Cfa::kMono)
+      opt.cfa = it == first.attributes.end() ? camera::Cfa::kMono : camera::parse_cfa(it->second);
+      if (opt.invert && opt.cfa == camera::Cfa::kMono)
         tool.note("note: " + images.front().string() +
                   " records no source_cfa; the inversion fits every pixel to every channel (pass --cfa)");
+    }
+
+    // What the calibration says about the rig's sampling (docs/extract.md's study): below about
+    // 2 camera pixels per projector pixel red and blue are sampled less than once per unknown.
+    const double density = cal.density({set.roi.x + set.roi.w / 2.0, set.roi.y + set.roi.h / 2.0});
+    if (opt.invert && density < responses::kCoarseSampling) {
+      char b[300];
+      std::snprintf(b, sizeof b,
+                    "warning: the camera sees %.2f camera pixels per projector pixel over the ROI; below "
+                    "%.1f the responses miss a 3%% median error (docs/extract.md: %s)",
+                    density, responses::kCoarseSampling, responses::sampling_expectation(density).c_str());
+      tool.note(b);
     }
 
     io::Manifest m = tool.manifest("responses/1");
     m.add_input(patterns_path);
     m.add_input(homography_path);
+    if (!psf_path.empty()) m.add_input(psf_path);
     std::array<double, 3> white_mean{};
     if (!white_path.empty()) {
       white_mean = responses::mean_white(exr::read(white_path), cal, set.roi);
@@ -204,7 +236,12 @@ int main(int argc, char** argv) {
                  {"energy_mean", n ? esum / double(n) : 0.0},
                  {"energy_max", emax}};
     m.stats()["inversion"] = {{"method", method},
-                              {"cfa", acquire::cfa_name(opt.cfa)},
+                              {"camera_px_per_projector_px", density},
+                              {"psf", {{"sigma_px", opt.psf.sigma_px}, {"growth", opt.psf.growth},
+                                       {"halo_weight", opt.psf.halo_weight},
+                                       {"halo_sigma_px", opt.psf.halo_sigma_px}}},
+                              {"defocus_px", opt.defocus_px},
+                              {"cfa", camera::cfa_name(opt.cfa)},
                               {"iterations_mean", st.iterations_mean},
                               {"iterations_max", st.iterations_max},
                               {"unconverged", st.unconverged},

@@ -67,7 +67,7 @@ int main(int argc, char** argv) {
     m.add_output(out, {std::size_t(r.image.height), std::size_t(r.image.width)}, "float32");
     m["width"] = r.image.width;
     m["height"] = r.image.height;
-    m["cfa"] = acquire::cfa_name(r.image.cfa);
+    m["cfa"] = camera::cfa_name(r.image.cfa);
     m["units"] = "DN/s";
     m["camera_model"] = r.info.sensor.model;
     m["camera_serial"] = r.info.sensor.serial;

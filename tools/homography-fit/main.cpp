@@ -1,5 +1,6 @@
-// homography-fit: the projector -> camera homography from captures of the dot patterns on the
-// white cover; writes homography.json (homography/1, which is its own manifest).
+// homography-fit: the projector -> camera mapping (homography and lens distortion) from captures
+// of the dot patterns on the white cover; writes homography.json (homography/2, which is its
+// own manifest).
 #include <chrono>
 #include <filesystem>
 #include <map>
@@ -10,7 +11,6 @@
 #include "geometry/homography.h"
 #include "io/exr.h"
 #include "io/manifest.h"
-#include "sim/rig.h"
 #include "util/error.h"
 
 namespace fs = std::filesystem;
@@ -23,8 +23,10 @@ const char* kExamples =
     "      every dots-* pattern's capture from rgb/<id>.exr\n"
     "  homography-fit --patterns patterns/patterns.json dots-0=a.exr dots-2=b.exr -o h.json\n"
     "      named captures of some of the dot patterns\n"
-    "  homography-fit --patterns p/patterns.json --images rgb --truth-rig rig.json -o h.json\n"
-    "      on a virtual rig: also the error against the rig's true homography over the ROI\n";
+    "  homography-fit --patterns p/patterns.json --images rgb --lens none -o h.json\n"
+    "      a pinhole (homography only), for a lens known to be free of distortion\n"
+    "  rig-sim camera rig.json --homography h.json -o camera-error.json\n"
+    "      on a virtual rig: the fit's error against the rig's true mapping\n";
 
 // The captures to use: ID=FILE arguments, or every dots pattern's <dir>/<id>.exr.
 std::map<std::string, fs::path> captures(const acquire::PatternSet& set,
@@ -57,11 +59,12 @@ int main(int argc, char** argv) {
                  "Fit the projector -> camera homography to captures of the dot calibration "
                  "patterns on the white cover.",
                  kExamples);
-  fs::path patterns_path, images_dir, truth_rig;
+  fs::path patterns_path, images_dir;
+  std::string lens = "brown";
   std::vector<std::string> args;
   geometry::FitOptions fit_opt;
   geometry::MatchOptions match_opt;
-  tool.describe_output("Output homography.json (homography/1)", "homography.json");
+  tool.describe_output("Output homography.json (homography/2)", "homography.json");
   tool.option("--patterns", patterns_path, "The pattern set's patterns.json")->required();
   tool.option("--images", images_dir, "Folder of the captures, <id>.exr per dots pattern");
   tool.app().add_option("captures", args, "ID=FILE: the capture of one dots pattern (EXR, RGB or Y)");
@@ -69,23 +72,25 @@ int main(int argc, char** argv) {
   tool.option("--huber-px", fit_opt.huber_px, "Huber loss scale of the refinement, camera pixels");
   tool.option("--min-points", fit_opt.min_points, "Fewest matched dots accepted", 4, 1 << 20);
   tool.option("--gate", match_opt.gate, "Matching gate, fraction of the dot spacing");
-  tool.option("--truth-rig", truth_rig,
-              "Virtual rig file whose true homography the fit is compared with over the ROI "
-              "(stats.truth)");
+  tool.option("--lens", lens,
+              "Lens distortion fitted with the homography: brown (k1, k2, p1, p2), radial (k1, k2) "
+              "or none (a pinhole)");
+  tool.option("--max-rms-px", fit_opt.max_rms_px,
+              "Largest RMS residual accepted, camera pixels (above it the fit is an error)");
 
   return tool.run(argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
     if (!(match_opt.gate > 0 && match_opt.gate < 0.5))
       throw UsageError("--gate must be in (0, 0.5), got " + std::to_string(match_opt.gate));
-    if (!(fit_opt.ransac_px > 0) || !(fit_opt.huber_px > 0))
-      throw UsageError("--ransac-px and --huber-px must be positive");
+    fit_opt.lens = geometry::parse_lens_model(lens);
+    if (std::string why; !fit_opt.IsValid(&why)) throw UsageError(why);
     const fs::path out = tool.standard().output;
     io::check_output(out, tool.standard().overwrite, {patterns_path});
     const io::Json pdoc = io::read_manifest(patterns_path, "patterns");
     const acquire::PatternSet set = acquire::pattern_set_from_json(pdoc, patterns_path.string());
     const auto files = captures(set, args, images_dir);
 
-    io::Manifest m = tool.manifest("homography/1");
+    io::Manifest m = tool.manifest("homography/2");
     m.add_input(patterns_path);
     std::vector<geometry::PatternMatch> matches;
     Size camera{};
@@ -102,11 +107,10 @@ int main(int argc, char** argv) {
       m.add_input(file);
       matches.push_back(geometry::match_dots(set.find(id), geometry::luminance(img), match_opt));
     }
-    const geometry::HomographyFit fit = geometry::fit_homography(matches, fit_opt);
+    const geometry::HomographyFit fit = geometry::fit_homography(matches, set.projector, camera, fit_opt);
 
-    geometry::Calibration cal{fit.h, fit.h_inv, set.projector, camera};
     io::Json fields;
-    geometry::to_json(cal, fields);
+    geometry::to_json(fit.mapping, fields);
     for (auto& [k, v] : fields.items()) m[k] = v;
     io::Json per = io::Json::array();
     for (std::size_t k = 0; k < fit.patterns.size(); ++k) {
@@ -114,20 +118,9 @@ int main(int argc, char** argv) {
       per.push_back({{"id", p.id}, {"expected", p.expected}, {"detected", matches[k].detected},
                      {"rejected", matches[k].rejected}, {"matched", p.total}, {"inliers", p.inliers}});
     }
-    m.stats() = {{"rms_px", fit.rms_px}, {"max_px", fit.max_px}, {"inliers", fit.inliers},
-                 {"total", fit.total}, {"ceres_iterations", fit.ceres_iterations}, {"patterns", per}};
-    if (!truth_rig.empty()) {
-      const sim::RigOptions rig = sim::read_rig(truth_rig);
-      if (rig.projector.resolution != set.projector || rig.camera.resolution != camera)
-        throw Error("rig " + quote(truth_rig.string()) + " has a " + to_string(rig.projector.resolution) +
-                        " projector and a " + to_string(rig.camera.resolution) + " camera, the captures " +
-                        to_string(set.projector) + " and " + to_string(camera),
-                    "pass the rig file the captures were made with");
-      m.add_input(truth_rig);
-      const geometry::MappingError e =
-          geometry::compare_mappings(fit.h, rig.homography(), set.roi);
-      m.stats()["truth"] = {{"rms_px", e.rms_px}, {"max_px", e.max_px}, {"points", e.points}};
-    }
+    m.stats() = {{"rms_px", fit.rms_px}, {"p95_px", fit.p95_px}, {"max_px", fit.max_px},
+                 {"inliers", fit.inliers}, {"total", fit.total}, {"lens", lens},
+                 {"ceres_iterations", fit.ceres_iterations}, {"patterns", per}};
     m.timing()["seconds"] =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     m.write(out);

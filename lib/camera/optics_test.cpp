@@ -1,10 +1,10 @@
-#include "sim/optics.h"
+#include "camera/optics.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 
-namespace tl::sim {
+namespace tl::camera {
 namespace {
 
 TEST(Optics, OverlapAreaOfSquaresAndTurnedSquares) {
@@ -51,7 +51,7 @@ TEST(Optics, CellFootprintsOfTheIdentityArePixelsAndSharesSumToOne) {
   const Size s{8, 6};
   CellGrid grid;
   grid.size = s;
-  const Footprints f = compute_footprints(cv::Matx33d::eye(), s, grid);
+  const Footprints f = compute_footprints(pinhole(cv::Matx33d::eye(), s, s), grid);
   ASSERT_EQ(f.start.size(), std::size_t(s.w * s.h + 1));
   for (int c = 0; c < s.w * s.h; ++c) {
     ASSERT_EQ(f.start[c + 1] - f.start[c], 1u) << c;
@@ -63,7 +63,7 @@ TEST(Optics, CellFootprintsOfTheIdentityArePixelsAndSharesSumToOne) {
   const cv::Matx33d h(1.3 * std::cos(a), -1.3 * std::sin(a), 20, 1.3 * std::sin(a),
                       1.3 * std::cos(a), 2, 1e-4, -2e-4, 1);
   grid.size = {40, 40};
-  const Footprints g = compute_footprints(h, {30, 30}, grid);
+  const Footprints g = compute_footprints(pinhole(h, {30, 30}, {40, 40}), grid);
   int full = 0;
   for (int c = 0; c < 1600; ++c) {
     double sum = 0;
@@ -80,7 +80,7 @@ TEST(Optics, FlatLightGivesAFlatImageAndALitPixelKeepsItsEnergy) {
                       0, 0, 1);
   const Size proj{60, 50}, cam{120, 100};
   for (double sigma : {0.0, 0.5}) {
-    const CameraOptics optics(h, proj, cam, sigma);
+    const CameraOptics optics(pinhole(h, proj, cam), Psf{sigma, 0, 0, 0});
     EXPECT_EQ(optics.cells_per_pixel(), sigma > 0 ? 3 : 1);
     const cv::Mat flat(proj.h, proj.w, CV_32FC3, cv::Scalar(0.5, 1.0, 2.0));
     const cv::Mat img = optics.image(flat);
@@ -100,4 +100,4 @@ TEST(Optics, FlatLightGivesAFlatImageAndALitPixelKeepsItsEnergy) {
 }
 
 }  // namespace
-}  // namespace tl::sim
+}  // namespace tl::camera

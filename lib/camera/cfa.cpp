@@ -1,6 +1,8 @@
-#include "acquire/device.h"
+#include "camera/cfa.h"
 
-namespace tl::acquire {
+#include "util/error.h"
+
+namespace tl::camera {
 
 const char* cfa_name(Cfa c) {
   switch (c) {
@@ -32,4 +34,4 @@ int cfa_channel(Cfa c, int x, int y) {
   return kLayout[static_cast<int>(c)][(y & 1) * 2 + (x & 1)];
 }
 
-}  // namespace tl::acquire
+}  // namespace tl::camera

@@ -1,24 +1,29 @@
 #pragma once
-// How the light leaving the projector's pixels forms the virtual camera's image.
+// How the light leaving the projector's pixels forms a camera's image: the forward model the
+// virtual rig renders with and the response extraction inverts.
 //
 // The scene is piecewise constant on the projector's pixels (each a uniformly lit unit
 // square). A camera pixel records the radiance weighted by its response s(u - x_c): the
-// pixel box convolved with the lens' Gaussian blur of sigma psf_sigma_px (the lens and the
-// sensor's anti-aliasing filter; cut at kPsfCutSigmas), s = box ⊗ G_sigma, which integrates
-// to 1. So each camera pixel is a fixed weighted sum of projector pixels; the weights depend
-// only on the geometry and are computed once:
+// pixel box convolved with the system's point spread (camera/psf.h: a core that may widen
+// towards the corners and a halo), which integrates to 1. So each camera pixel is a fixed
+// weighted sum of projector pixels; the weights depend only on the mapping (camera/lens.h:
+// homography and lens distortion) and the blur, and are computed once:
 //  1. Cells: the camera plane is cut into m x m cells per pixel (m = 3 with blur, 1 without),
-//     with a margin for the blur. Each cell's footprint (its square mapped into projector
-//     space through H^-1, a convex quadrilateral since a homography keeps edges straight) is
-//     clipped against every projector pixel it touches: exact box shares. (Within a cell the
-//     homography's Jacobian is taken as constant; a rig's perspective changes it by ~1e-4
-//     across a pixel.)
+//     with a margin for the blur. Each cell's footprint (its corners mapped into projector
+//     space through the inverse mapping: a quadrilateral, exact for a homography and within
+//     ~1e-5 px for a lens's distortion across a third of a pixel) is clipped against every
+//     projector pixel it touches: exact box shares.
 //  2. Pixels: a camera pixel's weight for a projector pixel is the sum over the cells of its
-//     window of (integral of s over the cell, erf closed form, separable) x (cell's share).
+//     window of (integral of s over the cell, erf closed form, separable per Gaussian) x
+//     (cell's share).
+//  3. Projector defocus (optional): each pixel's weights convolved with the defocus kernel
+//     on the projector grid, for a model of the light as the camera sees it leave a defocused
+//     projector's pixels (the virtual rig blurs the light itself instead: a sample scatters it
+//     after the blur).
 // Without blur this is exact box integration. With blur, a single lit projector pixel's image
-// has its centroid at H x to ~0.015 camera pixels, as a real camera's would; a blur-free box
-// pixel biases small-spot centroids by up to ~0.08 px (aliasing), which is why real colour
-// cameras carry an anti-aliasing filter.
+// has its centroid at the mapped point to ~0.015 camera pixels, as a real camera's would; a
+// blur-free box pixel biases small-spot centroids by up to ~0.08 px (aliasing), which is why
+// real colour cameras carry an anti-aliasing filter.
 
 #include <array>
 #include <cstdint>
@@ -26,9 +31,11 @@
 #include <span>
 #include <vector>
 
+#include "camera/lens.h"
+#include "camera/psf.h"
 #include "util/types.h"
 
-namespace tl::sim {
+namespace tl::camera {
 
 // Cells of the camera plane: cell (u, v) covers camera coordinates
 // [x0 + u * step, x0 + (u + 1) * step] x [y0 + v * step, y0 + (v + 1) * step].
@@ -47,21 +54,10 @@ struct Footprints {
                                   // <= 1 (< 1 where the footprint leaves the projector)
 };
 
-// Footprints of every cell for `projector_to_camera` (H: x_cam ~ H x_proj). Cells whose
+// Footprints of every cell through `mapping` (camera -> projector by its inverse). Cells whose
 // footprint crosses the horizon see nothing. Deterministic, whatever the thread count.
 // The projector may have at most 65536 pixels a side.
-Footprints compute_footprints(const cv::Matx33d& projector_to_camera, Size projector,
-                              const CellGrid& grid);
-
-// The lens blur is a Gaussian cut at this many sigmas (and renormalised): compact support
-// keeps a pixel's weights few (about 8 at the paper's geometry) and the responses of all
-// pixels summing to 1, so energy is conserved exactly. Centroids do not move (checked against
-// a 4-sigma cut).
-constexpr double kPsfCutSigmas = 2.0;
-
-// Integral of the pixel response s = box ⊗ G_sigma (1-d factor; G cut at kPsfCutSigmas) over
-// [a, b], in pixels from the pixel's centre. sigma = 0 gives the plain box.
-double pixel_response_integral(double a, double b, double sigma);
+Footprints compute_footprints(const Mapping& mapping, const CellGrid& grid);
 
 // Area of the intersection of the convex polygon `quad` (either orientation) with the square
 // [x0, x1] x [y0, y1].
@@ -71,8 +67,8 @@ double overlap_area(const std::array<cv::Point2d, 4>& quad, double x0, double y0
 // The whole image formation for one geometry: built once, applied to every pattern.
 class CameraOptics {
  public:
-  CameraOptics(const cv::Matx33d& projector_to_camera, Size projector, Size camera,
-               double psf_sigma_px);
+  // Throws tl::Error for an invalid PSF or a negative defocus (sigma in projector pixels).
+  CameraOptics(const Mapping& mapping, const Psf& psf, double defocus_px = 0);
 
   // Radiance reaching each camera pixel (weighted by its response) from the light leaving
   // each projector pixel: CV_32FC3 projector resolution -> CV_32FC3 camera resolution.
@@ -104,4 +100,4 @@ class CameraOptics {
   std::vector<float> weight_;
 };
 
-}  // namespace tl::sim
+}  // namespace tl::camera

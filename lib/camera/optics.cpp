@@ -1,11 +1,11 @@
-#include "sim/optics.h"
+#include "camera/optics.h"
 
 #include <algorithm>
 #include <cmath>
 
 #include "util/error.h"
 
-namespace tl::sim {
+namespace tl::camera {
 namespace {
 
 // A convex polygon of at most 4 + 4 vertices (a quadrilateral clipped by four half-planes).
@@ -81,22 +81,21 @@ struct CellRows {
   std::vector<cv::Point2d> corner;  // scratch: cell corners in projector space
 };
 
-void cell_rows(const cv::Matx33d& inv, Size projector, const CellGrid& grid, int v0, int v1,
-               CellRows* out) {
+void cell_rows(const Mapping& mapping, const CellGrid& grid, int v0, int v1, CellRows* out) {
+  const Size projector = mapping.projector;
   const int cw = grid.size.w;
   out->v0 = v0;
   out->start.assign(1, 0);
   out->xy.clear();
   out->weight.clear();
   // Corners are shared by neighbouring cells; NaN where a corner maps behind the projector
-  // (beyond the camera's horizon).
+  // (beyond the camera's horizon) or beyond the lens model's reach.
   auto& corner = out->corner;
   corner.resize(std::size_t(cw + 1) * (v1 - v0 + 1));
   for (int v = v0; v <= v1; ++v)
     for (int u = 0; u <= cw; ++u) {
-      const cv::Vec3d m = inv * cv::Vec3d(grid.x0 + u * grid.step, grid.y0 + v * grid.step, 1);
       corner[std::size_t(v - v0) * (cw + 1) + u] =
-          m[2] > 0 ? cv::Point2d(m[0] / m[2], m[1] / m[2]) : cv::Point2d(NAN, NAN);
+          mapping.to_projector({grid.x0 + u * grid.step, grid.y0 + v * grid.step});
     }
   auto add = [out](int x, int y, double w) {
     out->xy.push_back(static_cast<std::uint32_t>(x) | static_cast<std::uint32_t>(y) << 16);
@@ -150,42 +149,16 @@ double overlap_area(const std::array<cv::Point2d, 4>& quad, double x0, double y0
   return area(strip(strip(p, 0, x0, x1), 1, y0, y1));
 }
 
-Footprints compute_footprints(const cv::Matx33d& projector_to_camera, Size projector,
-                              const CellGrid& grid) {
+Footprints compute_footprints(const Mapping& mapping, const CellGrid& grid) {
   CellRows rows;
-  cell_rows(projector_to_camera.inv(), projector, grid, 0, grid.size.h, &rows);
+  cell_rows(mapping, grid, 0, grid.size.h, &rows);
   Footprints f;
   f.grid = grid;
-  f.projector = projector;
+  f.projector = mapping.projector;
   f.start = std::move(rows.start);
   f.xy = std::move(rows.xy);
   f.weight = std::move(rows.weight);
   return f;
-}
-
-double pixel_response_integral(double a, double b, double sigma) {
-  if (sigma <= 0) return std::max(0.0, std::min(b, 0.5) - std::max(a, -0.5));
-  // The PSF is a Gaussian cut at +-T sigma (renormalised), so the response has compact
-  // support and the responses of all pixels still sum to 1 everywhere (energy is conserved
-  // exactly). With F the truncated normal's CDF, p(t) = F((t + 1/2) / sigma) -
-  // F((t - 1/2) / sigma), and an antiderivative of F(z) is Psi below.
-  constexpr double T = kPsfCutSigmas;
-  const auto phi = [](double z) {
-    return std::exp(-z * z / 2) / std::sqrt(2 * 3.14159265358979323846);
-  };
-  const auto cdf = [](double z) { return 0.5 * std::erfc(-z / std::sqrt(2.0)); };
-  const double z_norm = cdf(T) - cdf(-T);
-  // Integral of (Phi(z) - Phi(-T)) / z_norm from -T to z, for z in [-T, T].
-  const auto inner = [&](double z) {
-    return ((z * cdf(z) + phi(z)) - (-T * cdf(-T) + phi(T)) - cdf(-T) * (z + T)) / z_norm;
-  };
-  const auto psi = [&](double z) {
-    if (z <= -T) return 0.0;
-    if (z >= T) return inner(T) + (z - T);
-    return inner(z);
-  };
-  auto anti = [&](double t) { return psi((t + 0.5) / sigma) - psi((t - 0.5) / sigma); };
-  return sigma * (anti(b) - anti(a));
 }
 
 namespace {
@@ -198,67 +171,100 @@ struct Band {
 
 }  // namespace
 
-CameraOptics::CameraOptics(const cv::Matx33d& projector_to_camera, Size projector, Size camera,
-                           double psf_sigma_px)
-    : camera_(camera), projector_(projector) {
-  if (projector.w > 65536 || projector.h > 65536)
-    throw Error(
-        "the virtual projector is limited to 65536 pixels a side, got " + to_string(projector),
-        "lower projector.resolution");
-  // Three cells per pixel keep the aliasing bias of a one-pixel spot's centroid near 0.02 px
-  // (two: 0.035, one: 0.08); without blur one cell is already exact box integration.
-  const int m = psf_sigma_px > 0 ? 3 : 1;
-  // The blur reaches kPsfCutSigmas * sigma beyond the pixel's edge.
-  const int margin = static_cast<int>(std::ceil(kPsfCutSigmas * psf_sigma_px - 1e-9));
-  cells_per_pixel_ = m;
-  // taps[k]: the pixel response integrated over the k-th cell of a pixel's window along one
-  // axis; the window starts `margin` pixels before the pixel and spans n cells.
+namespace {
+
+// The pixel response of one Gaussian integrated over each cell of a window of n cells (m per
+// pixel, starting `margin` pixels before the pixel), normalised to sum to 1 (it does up to
+// rounding; dividing makes a flat field exactly flat).
+std::vector<float> cell_taps(double sigma, int margin, int m) {
   const int n = (2 * margin + 1) * m;
-  std::vector<double> t(n);
+  std::vector<double> t(static_cast<std::size_t>(n));
   double sum = 0;
   for (int k = 0; k < n; ++k) {
     const double a = -0.5 - margin + double(k) / m;
-    sum += t[k] = pixel_response_integral(a, a + 1.0 / m, psf_sigma_px);
+    sum += t[std::size_t(k)] = pixel_response_integral(a, a + 1.0 / m, sigma);
   }
-  // sum is 1 up to rounding; dividing makes a flat field exactly flat.
-  std::vector<float> taps(n);
-  for (int k = 0; k < n; ++k) taps[k] = static_cast<float>(t[k] / sum);
+  std::vector<float> taps(static_cast<std::size_t>(n));
+  for (int k = 0; k < n; ++k) taps[std::size_t(k)] = static_cast<float>(t[std::size_t(k)] / sum);
+  return taps;
+}
+
+}  // namespace
+
+CameraOptics::CameraOptics(const Mapping& mapping, const Psf& psf, double defocus_px)
+    : camera_(mapping.camera), projector_(mapping.projector) {
+  const Size projector = mapping.projector, camera = mapping.camera;
+  if (projector.w > 65536 || projector.h > 65536)
+    throw Error("the projector is limited to 65536 pixels a side, got " + to_string(projector),
+                "lower projector.resolution");
+  std::string why;
+  if (!psf.IsValid(&why)) throw Error(why);
+  if (!(defocus_px >= 0) || defocus_px > 5)
+    throw Error("the projector defocus must be in [0, 5] projector pixels, got " + std::to_string(defocus_px));
+  // Three cells per pixel keep the aliasing bias of a one-pixel spot's centroid near 0.02 px
+  // (two: 0.035, one: 0.08); without blur one cell is already exact box integration.
+  const double reach = psf.reach_sigma();
+  const int m = reach > 0 ? 3 : 1;
+  // The blur reaches kPsfCutSigmas * sigma beyond the pixel's edge.
+  const int margin = static_cast<int>(std::ceil(kPsfCutSigmas * reach - 1e-9));
+  cells_per_pixel_ = m;
+  const int n = (2 * margin + 1) * m;
+  // taps[k]: the pixel response integrated over the k-th cell of a pixel's window along one
+  // axis. A core that does not change over the frame has one set of taps for every pixel.
+  const bool varying = psf.growth != 0 && psf.sigma_px > 0;
+  const std::vector<float> core = cell_taps(psf.sigma_px, margin, m);
+  const bool halo = psf.halo_weight > 0;
+  const std::vector<float> halo_taps = halo ? cell_taps(psf.halo_sigma_px, margin, m) : std::vector<float>();
+  const float w_core = static_cast<float>(1 - psf.halo_weight), w_halo = static_cast<float>(psf.halo_weight);
+  const std::vector<double> defocus = defocus_taps(defocus_px);
+  const int dr = int(defocus.size() / 2);
 
   CellGrid grid;
   grid.size = {(camera.w + 2 * margin) * m, (camera.h + 2 * margin) * m};
   grid.x0 = grid.y0 = -0.5 - margin;
   grid.step = 1.0 / m;
-  const cv::Matx33d inv = projector_to_camera.inv();
   const std::size_t gw = grid.size.w;
+  const double scale = std::sqrt(std::max(1e-12, mapping.density({projector.w / 2.0, projector.h / 2.0})));
 
   // Bands of camera rows, each with the cell rows its windows need (recomputing the few
   // rows bands share costs less than keeping every cell of the camera). Each camera pixel
-  // sums its window's cell shares, weighted by taps[kx] * taps[ky], into a dense scratch over
-  // the bounding box of the projector pixels they reach (a few pixels across) and keeps the
-  // non-zero sums in row-major order. Bands are concatenated in order: the result does not
-  // depend on the thread count.
+  // sums its window's cell shares, weighted by its response over each cell, into a dense
+  // scratch over the bounding box of the projector pixels they reach (a few pixels across),
+  // spreads it by the projector's defocus, and keeps the non-zero sums in row-major order.
+  // Bands are concatenated in order: the result does not depend on the thread count.
   constexpr int kBandRows = 16;
   const int bands = (camera.h + kBandRows - 1) / kBandRows;
   std::vector<Band> band(bands);
 #pragma omp parallel
   {
     CellRows cells;
-    std::vector<float> scratch;
+    std::vector<float> scratch, spread, window(std::size_t(n) * n);
+    std::vector<float> local;
 #pragma omp for schedule(dynamic)
     for (int b = 0; b < bands; ++b) {
       const int y0 = b * kBandRows, y1 = std::min(camera.h, y0 + kBandRows);
-      cell_rows(inv, projector, grid, y0 * m, (y1 - 1) * m + n, &cells);
+      cell_rows(mapping, grid, y0 * m, (y1 - 1) * m + n, &cells);
       Band& out = band[b];
       out.count.assign(std::size_t(y1 - y0) * camera.w, 0);
       // About (window in projector pixels + 1)^2 weights per pixel; growing costs copies.
-      const double reach =
-          (2 * margin + 1) / std::sqrt(std::fabs(cv::determinant(projector_to_camera)));
-      out.index.reserve(
-          std::size_t(out.count.size() * std::min(64.0, (reach + 1.5) * (reach + 1.5))));
+      const double across = (2 * margin + 1) / scale + 2 * dr;
+      out.index.reserve(std::size_t(out.count.size() * std::min(256.0, (across + 1.5) * (across + 1.5))));
       out.weight.reserve(out.index.capacity());
       for (int y = y0; y < y1; ++y)
         for (int x = 0; x < camera.w; ++x) {
           const std::size_t n0 = out.index.size();
+          // The response over the window's cells: separable per Gaussian.
+          const std::vector<float>* tc = &core;
+          if (varying) {
+            local = cell_taps(psf.sigma_at(frame_radius(camera, x, y)), margin, m);
+            tc = &local;
+          }
+          for (int ky = 0; ky < n; ++ky)
+            for (int kx = 0; kx < n; ++kx) {
+              float w = (*tc)[std::size_t(kx)] * (*tc)[std::size_t(ky)];
+              if (halo) w = w_core * w + w_halo * halo_taps[std::size_t(kx)] * halo_taps[std::size_t(ky)];
+              window[std::size_t(ky) * n + kx] = w;
+            }
           // Cell c of the window row ky, column kx: (y * m + ky - v0) * gw + x * m + kx.
           auto first_cell = [&](int ky) {
             return std::size_t(y * m + ky - cells.v0) * gw + std::size_t(x) * m;
@@ -276,18 +282,46 @@ CameraOptics::CameraOptics(const cv::Matx33d& projector_to_camera, Size projecto
             }
           }
           if (bx1 < 0) continue;  // sees no projector pixel
-          const int bw = bx1 - bx0 + 1;
-          scratch.assign(std::size_t(bw) * (by1 - by0 + 1), 0.0f);
+          int bw = bx1 - bx0 + 1, bh = by1 - by0 + 1;
+          scratch.assign(std::size_t(bw) * bh, 0.0f);
           for (int ky = 0; ky < n; ++ky) {
             const std::size_t c0 = first_cell(ky);
             for (int kx = 0; kx < n; ++kx) {
-              const float w = taps[kx] * taps[ky];
+              const float w = window[std::size_t(ky) * n + kx];
               for (std::uint32_t e = cells.start[c0 + kx]; e < cells.start[c0 + kx + 1]; ++e) {
                 const int px = static_cast<int>(cells.xy[e] & 0xffff) - bx0;
                 const int py = static_cast<int>(cells.xy[e] >> 16) - by0;
                 scratch[std::size_t(py) * bw + px] += w * cells.weight[e];
               }
             }
+          }
+          if (dr > 0) {
+            // Light leaving projector pixel q reaches the pixel through the cells that see
+            // q's neighbours: the weights spread by the defocus kernel (symmetric), kept
+            // inside the projector.
+            const int sx0 = std::max(0, bx0 - dr), sy0 = std::max(0, by0 - dr);
+            const int sx1 = std::min(projector.w - 1, bx1 + dr), sy1 = std::min(projector.h - 1, by1 + dr);
+            const int sw = sx1 - sx0 + 1, sh = sy1 - sy0 + 1;
+            std::vector<float> rows(std::size_t(sw) * bh, 0.0f);
+            for (int j = 0; j < bh; ++j)
+              for (int i = 0; i < bw; ++i) {
+                const float v = scratch[std::size_t(j) * bw + i];
+                if (v == 0) continue;
+                for (int d = -dr; d <= dr; ++d) {
+                  const int q = bx0 + i + d - sx0;
+                  if (q >= 0 && q < sw) rows[std::size_t(j) * sw + q] += v * float(defocus[std::size_t(d + dr)]);
+                }
+              }
+            spread.assign(std::size_t(sw) * sh, 0.0f);
+            for (int j = 0; j < bh; ++j)
+              for (int d = -dr; d <= dr; ++d) {
+                const int q = by0 + j + d - sy0;
+                if (q < 0 || q >= sh) continue;
+                const float t = float(defocus[std::size_t(d + dr)]);
+                for (int i = 0; i < sw; ++i) spread[std::size_t(q) * sw + i] += t * rows[std::size_t(j) * sw + i];
+              }
+            scratch.swap(spread);
+            bx0 = sx0, by0 = sy0, bw = sw, bh = sh;
           }
           for (std::size_t i = 0; i < scratch.size(); ++i)
             if (scratch[i] > 1e-7f) {
@@ -303,9 +337,8 @@ CameraOptics::CameraOptics(const cv::Matx33d& projector_to_camera, Size projecto
   std::size_t total = 0;
   for (const Band& b : band) total += b.index.size();
   if (total >= UINT32_MAX)
-    throw Error(
-        "the virtual camera would need " + std::to_string(total) + " weights (more than 2^32)",
-        "lower the camera resolution or camera.psf_sigma_px");
+    throw Error("the camera model would need " + std::to_string(total) + " weights (more than 2^32)",
+                "lower the camera resolution or the blur");
   start_.reserve(std::size_t(camera.w) * camera.h + 1);
   index_.reserve(total);
   weight_.reserve(total);
@@ -354,4 +387,4 @@ cv::Mat CameraOptics::image(const cv::Mat& projector_radiance) const {
   return out;
 }
 
-}  // namespace tl::sim
+}  // namespace tl::camera
