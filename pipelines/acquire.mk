@@ -29,12 +29,14 @@ MEMORY_MB ?= 512
 # Ground-truth responses.h5 of the same grid and K to compare with (the manifest's stats.truth).
 COMPARE ?=
 
-# The camera model the responses are fitted to (extract-responses --method invert): the lens
-# blur's sigma in camera pixels (a virtual rig's camera.psf_sigma_px; 0: the pixel box only).
+# The camera model the responses are fitted to (extract-responses --method invert): the mapping
+# and the blur the calibration estimated (calib/homography.json, calib/psf.json). PSF_SIGMA
+# overrides the blur with a single Gaussian of that sigma in camera pixels (0: the pixel box).
 EXTRACT_METHOD ?= invert
-PSF_SIGMA ?= 0
+PSF_SIGMA ?=
+EXTRACT_PSF := $(if $(PSF_SIGMA),,$(OUT)/calib/psf.json)
 
-extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixel-pitch": $(PIXEL_PITCH), "reference": "$(ALBEDO)", "memory-mb": $(MEMORY_MB), "method": "$(EXTRACT_METHOD)", "psf-sigma": $(PSF_SIGMA)}
+extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixel-pitch": $(PIXEL_PITCH), "reference": "$(ALBEDO)", "memory-mb": $(MEMORY_MB), "method": "$(EXTRACT_METHOD)"$(if $(PSF_SIGMA),$(comma) "psf-sigma": $(PSF_SIGMA))}
 $(call keep-params,extract)
 
 .PHONY: responses
@@ -69,9 +71,10 @@ $(foreach p,$(GRID_IDS),$(OUT)/hdr/$(p).exr): $(OUT)/hdr/%.exr: $(OUT)/raw/%.h5 
 	  --flat $(OUT)/calib/flat.exr -o $@ --overwrite --quiet
 	@touch $@
 
-$(OUT)/responses.h5: $(GRID_RGB) $(OUT)/rgb/white.exr $(OUT)/calib/homography.json $(PATTERNS) \
-    $(PARAMS)/extract.json $(BIN)/extract-responses $(COMPARE)
+$(OUT)/responses.h5: $(GRID_RGB) $(OUT)/rgb/white.exr $(OUT)/calib/homography.json $(EXTRACT_PSF) \
+    $(PATTERNS) $(PARAMS)/extract.json $(BIN)/extract-responses $(COMPARE)
 	$(BIN)/extract-responses --params $(PARAMS)/extract.json --patterns $(PATTERNS) \
-	  --homography $(OUT)/calib/homography.json --images $(OUT)/rgb --white $(OUT)/rgb/white.exr \
+	  --homography $(OUT)/calib/homography.json $(if $(EXTRACT_PSF),--psf $(EXTRACT_PSF)) \
+	  --images $(OUT)/rgb --white $(OUT)/rgb/white.exr \
 	  $(if $(COMPARE),--truth $(COMPARE)) -o $@ --overwrite --quiet
 	@touch $@

@@ -8,7 +8,9 @@
 #   hdr-merge      -> $(OUT)/calib/flat.exr     the flat field (white on the cover, black-subtracted)
 #   hdr-merge      -> $(OUT)/hdr/{white,dots-K}.exr   black-subtracted, flat-fielded
 #   demosaic       -> $(OUT)/rgb/{white,dots-K}.exr
-#   homography-fit -> $(OUT)/calib/homography.json
+#   homography-fit -> $(OUT)/calib/homography.json   the mapping: homography + lens distortion
+#   psf-fit        -> $(OUT)/calib/psf.json          the system's blur, from the dots' HDR mosaics
+#   rig-sim camera -> $(OUT)/calib/camera-error.json (virtual rig only) the model vs the rig's truth
 #
 #   make -f pipelines/calibrate.mk RIG=lab.json PROJECTOR=1024x768 ROI=256,128,512,512 -j4
 #
@@ -46,24 +48,30 @@ EXPOSURES ?= 0
 SETTLE ?= 0.1
 BLACK_CAPTURES ?= 100
 
-# HDR merge (hdr-merge) and the dot fit (homography-fit).
+# HDR merge (hdr-merge), the dot fit (homography-fit: LENS none, radial or brown) and the blur
+# (psf-fit: PSF_FLAGS e.g. --no-halo).
 CONFIDENCE ?= 0.99
 MIN_FLAT ?= 0.05
 RANSAC_PX ?= 1
+LENS ?= brown
+PSF_DOTS ?= 240
+PSF_FLAGS ?=
 DEMOSAIC ?= malvar
 
 PATTERNS := $(OUT)/patterns/patterns.json
 
 .DEFAULT_GOAL := calibrate
 .PHONY: calibrate
-calibrate: $(OUT)/calib/homography.json $(OUT)/calib/flat.exr $(OUT)/rgb/white.exr
+calibrate: $(OUT)/calib/homography.json $(OUT)/calib/psf.json $(OUT)/calib/flat.exr $(OUT)/rgb/white.exr \
+  $(if $(TRUTH),$(OUT)/calib/camera-error.json)
 
 patterns_params = {"projector": "$(PROJECTOR)", "roi": "$(ROI)", "dot-roi": "$(DOT_ROI)", "spacing": $(SPACING), "dot-radius": $(DOT_RADIUS), "dot-spacing": $(DOT_SPACING), "dot-shifts": $(DOT_SHIFTS), "seed": $(SEED)}
 bracket_params = {"shortest": $(SHORTEST), "longest": $(LONGEST), "count": $(EXPOSURES), "settle": $(SETTLE), "seed": $(SEED)}
 hdr_params = {"confidence": $(CONFIDENCE), "min-flat": $(MIN_FLAT)}
 demosaic_params = {"method": "$(DEMOSAIC)"}
-homography_params = {"ransac-px": $(RANSAC_PX)}
-$(foreach step,patterns bracket hdr demosaic homography,$(call keep-params,$(step)))
+homography_params = {"ransac-px": $(RANSAC_PX), "lens": "$(LENS)"}
+psf_params = {"max-dots": $(PSF_DOTS)}
+$(foreach step,patterns bracket hdr demosaic homography psf,$(call keep-params,$(step)))
 
 # Which scene a capture sees: virtual-rig flags, none on hardware. Every virtual capture
 # simulates a rig of its own; real captures share the devices, so they hold a lock.
@@ -136,5 +144,20 @@ $(OUT)/calib/homography.json: $(foreach p,$(DOTS_IDS),$(OUT)/rgb/$(p).exr) $(PAT
     $(PARAMS)/homography.json $(BIN)/homography-fit
 	@mkdir -p $(@D)
 	$(BIN)/homography-fit --params $(PARAMS)/homography.json --patterns $(PATTERNS) \
-	  --images $(OUT)/rgb $(if $(TRUTH),--truth-rig $(RIG)) -o $@ --overwrite --quiet
+	  --images $(OUT)/rgb -o $@ --overwrite --quiet
+	@touch $@
+
+# The blur, from the dots' flat-fielded HDR mosaics (not the demosaiced images: the demosaic's
+# interpolation of a sharp dot is not the camera's blur) under the fitted mapping.
+$(OUT)/calib/psf.json: $(foreach p,$(DOTS_IDS),$(OUT)/hdr/$(p).exr) $(OUT)/calib/homography.json \
+    $(PATTERNS) $(PARAMS)/psf.json $(BIN)/psf-fit
+	$(BIN)/psf-fit --params $(PARAMS)/psf.json $(PSF_FLAGS) --patterns $(PATTERNS) \
+	  --homography $(OUT)/calib/homography.json --images $(OUT)/hdr -o $@ --overwrite --quiet
+	@touch $@
+
+# Virtual rig only: the estimated camera model against the rig's truth, over the sample's ROI. A
+# comparison step: no measurement step reads the rig file's optics.
+$(OUT)/calib/camera-error.json: $(RIG) $(OUT)/calib/homography.json $(OUT)/calib/psf.json $(BIN)/rig-sim
+	$(BIN)/rig-sim camera $(RIG) --homography $(OUT)/calib/homography.json --psf $(OUT)/calib/psf.json \
+	  --roi $(ROI) -o $@ --overwrite --quiet
 	@touch $@

@@ -16,6 +16,7 @@ SEED ?= 1
 # --progress makes the long steps (captures, nmf, svd-ga) draw progress on stderr.
 PROGRESS ?=
 PARAMS := $(OUT)/params
+comma := ,
 
 # Every rule ends with `touch $@`. A tool that produces bytes identical to its existing output
 # keeps the file and its mtime (restat); make has no other record that the step ran, so the

@@ -24,8 +24,11 @@ RESPONSES ?= $(OUT)/responses.h5
 FACTOR ?= $(OUT)/factor
 # Ground-truth responses.h5 (virtual rig): adds every figure against truth. Empty: none.
 TRUTH ?=
-# The homography.json of the acquisition, for the report (sim.mk sets it; empty: none).
+# The camera model of the acquisition for the report: homography.json, psf.json and, on a
+# virtual rig, camera-error.json (sim.mk sets them; empty: none).
 HOMOGRAPHY ?=
+PSF_MODEL ?=
+CAMERA_ERROR ?=
 
 # cluster: one cluster per basis material of the sample.
 CLUSTERS ?= 1
@@ -116,8 +119,9 @@ EVALS := $(foreach m,$(MODELS),$(FACTOR)/eval/$(m).exr $(if $(TRUTH),$(FACTOR)/e
 report_name = $(if $(filter svdga,$1),svd-ga,$1)
 report_method = --method $(call report_name,$1) $(call model_file,$1) $(FACTOR)/eval/$1.exr $(if $(TRUTH),$(FACTOR)/eval/$1-truth.exr)
 
-$(OUT)/report.json: $(EVALS) $(HOMOGRAPHY) $(RESPONSES) $(BIN)/sss-report
-	$(BIN)/sss-report $(if $(HOMOGRAPHY),--homography $(HOMOGRAPHY)) --responses $(RESPONSES) \
+$(OUT)/report.json: $(EVALS) $(HOMOGRAPHY) $(PSF_MODEL) $(CAMERA_ERROR) $(RESPONSES) $(BIN)/sss-report
+	$(BIN)/sss-report $(if $(HOMOGRAPHY),--homography $(HOMOGRAPHY)) $(if $(PSF_MODEL),--psf $(PSF_MODEL)) \
+	  $(if $(CAMERA_ERROR),--camera-error $(CAMERA_ERROR)) --responses $(RESPONSES) \
 	  $(foreach m,$(MODELS),$(call report_method,$(m))) \
 	  -o $@ --markdown $(OUT)/report.md --overwrite --quiet
 	@touch $@

@@ -21,10 +21,11 @@ PRESET ?= small
 TRUTH := $(OUT)/truth.h5
 COMPARE := $(TRUTH)
 HOMOGRAPHY := $(OUT)/calib/homography.json
+PSF_MODEL := $(OUT)/calib/psf.json
+CAMERA_ERROR := $(OUT)/calib/camera-error.json
 
 # The ROI origin is grid point (0, 0) of the truth.
 ROI ?= 256,128,512,512
-comma := ,
 truth_params = {"preset": "$(PRESET)", "origin": "$(word 1,$(subst $(comma), ,$(ROI))),$(word 2,$(subst $(comma), ,$(ROI)))"}
 $(call keep-params,truth)
 

@@ -3,10 +3,10 @@ OUT ?= out/marble
 MATERIAL ?= $(EXAMPLE)/../materials/marble.json
 PRESET ?= small
 # The demo's virtual rig: a 104x80 projector seen by a 320x240 camera at ~2.5 camera pixels per
-# projector pixel, rotated and tilted; its lens blur (camera.psf_sigma_px) for the inversion.
-RIG ?= $(EXAMPLE)/../rigs/fine.json
+# projector pixel, rotated and tilted, with lens distortion, a PSF halo that widens towards the
+# corners and a defocused projector; the calibration estimates all of it from the dot captures.
+RIG ?= $(EXAMPLE)/../rigs/realistic.json
 PROJECTOR ?= 104x80
-PSF_SIGMA ?= 0.5
 # The preset's 32 x 32 grid in the middle of the projector; grid spacing = kernel size K = 15.
 ROI ?= 36,24,32,32
 SPACING ?= 15

@@ -106,15 +106,46 @@ io::Json acquisition(const ReportInputs& in) {
                 {"homography_max_px", nullptr},
                 {"homography_fit_rms_px", nullptr},
                 {"responses_vs_truth", nullptr}};
+  io::Json cm = {{"mapping_rms_px", nullptr}, {"mapping_max_px", nullptr}, {"mapping_fit_rms_px", nullptr},
+                 {"distortion", nullptr}, {"psf", nullptr}, {"defocus_px", nullptr},
+                 {"psf_fit_residual", nullptr}, {"psf_noise_floor", nullptr},
+                 {"psf_width_centre_px", nullptr}, {"psf_width_corner_px", nullptr},
+                 {"psf_width_error_centre", nullptr}, {"psf_width_error_corner", nullptr}};
   if (!in.homography.empty()) {
-    const io::Json h = io::read_manifest(in.homography, "homography");
+    const io::Json h = io::read_manifest(in.homography, "homography", 2);
     const io::Json& stats = field(h, "stats", in.homography);
     a["homography_fit_rms_px"] = field(stats, "rms_px", in.homography);
+    cm["mapping_fit_rms_px"] = a["homography_fit_rms_px"];
+    if (h.contains("distortion")) cm["distortion"] = h["distortion"];
+    // homography/1 files fitted with --truth-rig carried their error in stats.truth.
     if (stats.contains("truth")) {
       a["homography_rms_px"] = stats["truth"].at("rms_px");
       a["homography_max_px"] = stats["truth"].at("max_px");
     }
   }
+  if (!in.psf.empty()) {
+    const io::Json p = io::read_manifest(in.psf, "psf");
+    const io::Json& stats = field(p, "stats", in.psf);
+    cm["psf"] = field(p, "psf", in.psf);
+    cm["defocus_px"] = field(p, "defocus_px", in.psf);
+    cm["psf_fit_residual"] = field(stats, "residual", in.psf);
+    cm["psf_noise_floor"] = field(stats, "noise_floor", in.psf);
+    cm["psf_width_centre_px"] = field(stats, "width_centre_px", in.psf);
+    cm["psf_width_corner_px"] = field(stats, "width_corner_px", in.psf);
+  }
+  if (!in.camera_error.empty()) {
+    const io::Json e = io::read_manifest(in.camera_error, "camera-error");
+    const io::Json& mapping = field(e, "mapping", in.camera_error);
+    cm["mapping_rms_px"] = field(mapping, "rms_px", in.camera_error);
+    cm["mapping_max_px"] = field(mapping, "max_px", in.camera_error);
+    a["homography_rms_px"] = cm["mapping_rms_px"];
+    a["homography_max_px"] = cm["mapping_max_px"];
+    if (e.contains("psf")) {
+      cm["psf_width_error_centre"] = e["psf"].at("relative_error_centre");
+      cm["psf_width_error_corner"] = e["psf"].at("relative_error_corner");
+    }
+  }
+  a["camera_model"] = cm;
   if (!in.responses.empty()) {
     const io::Json r = manifest_of(in.responses, "responses");
     const io::Json& stats = field(r, "stats", in.responses);
@@ -162,9 +193,28 @@ std::string report_markdown(const io::Json& report) {
   std::ostringstream s;
   const io::Json& a = report.at("acquisition");
   s << "# translucent report\n\n## Acquisition\n\n";
-  s << "- homography vs the rig's true homography: RMS " << num(a["homography_rms_px"], "%.4f")
+  s << "- mapping (homography + lens) vs the rig's truth: RMS " << num(a["homography_rms_px"], "%.4f")
     << " px, max " << num(a["homography_max_px"], "%.4f") << " px (fit residual RMS "
     << num(a["homography_fit_rms_px"], "%.4f") << " px)\n";
+  if (a.contains("camera_model")) {
+    const io::Json& cm = a["camera_model"];
+    if (cm["distortion"].is_object()) {
+      const io::Json& d = cm["distortion"];
+      s << "- lens distortion (estimated): k1 " << num(d["k1"], "%.4f") << ", k2 " << num(d["k2"], "%.4f")
+        << ", p1 " << num(d["p1"], "%.5f") << ", p2 " << num(d["p2"], "%.5f") << "\n";
+    }
+    if (cm["psf"].is_object()) {
+      const io::Json& p = cm["psf"];
+      s << "- system blur (estimated): core sigma " << num(p["sigma_px"], "%.3f") << " px (growth "
+        << num(p["growth"], "%.2f") << "), halo " << num(p["halo_weight"], "%.3f") << " at "
+        << num(p["halo_sigma_px"], "%.2f") << " px, projector defocus " << num(cm["defocus_px"], "%.3f")
+        << " px; RMS width " << num(cm["psf_width_centre_px"], "%.3f") << " px centre, "
+        << num(cm["psf_width_corner_px"], "%.3f") << " px corners; fit residual "
+        << num(cm["psf_fit_residual"], "%.4f") << " (noise " << num(cm["psf_noise_floor"], "%.4f") << ")\n";
+      s << "- system blur width vs the rig's truth: " << num(cm["psf_width_error_centre"], "%+.3f")
+        << " (centre), " << num(cm["psf_width_error_corner"], "%+.3f") << " (corners), relative\n";
+    }
+  }
   const io::Json& r = a["responses_vs_truth"];
   s << "- measured responses vs ground truth, per-response relative error: ";
   if (r.is_null())

@@ -3,8 +3,9 @@
 // factorisations are, gathered from the manifests the tools wrote, so it never recomputes
 // a figure a tool already measured.
 //
-//   acquisition  homography error against the rig's true homography (homography-fit
-//                --truth-rig) and the measured responses against ground truth
+//   acquisition  the estimated camera model (homography-fit's mapping, psf-fit's blur) and
+//                its error against the rig's truth (rig-sim camera), and the measured
+//                responses against ground truth
 //                (extract-responses --truth): what the virtual rig checks; null fields on a
 //                real rig, where no truth exists.
 //   methods      one entry per factorisation: its size and errors, against the measured
@@ -35,6 +36,8 @@ struct ReportInputs {
   fs::path homography;  // homography.json; empty: no acquisition figures
   fs::path responses;   // responses.h5 (its manifest beside it); empty: none
   std::vector<MethodInput> methods;
+  fs::path psf{};           // psf.json (psf-fit); empty: no blur figures
+  fs::path camera_error{};  // camera-error.json (rig-sim camera, a virtual rig); empty: none
 };
 
 // The report's kind-specific fields {"acquisition": ..., "methods": [...]}.

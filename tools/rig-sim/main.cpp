@@ -9,6 +9,10 @@
 #include "cli/tool.h"
 #include "io/manifest.h"
 #include "responses/responses.h"
+#include "geometry/homography.h"
+#include "geometry/psf_fit.h"
+#include "sim/camera_truth.h"
+#include "sim/rig.h"
 #include "sim/truth.h"
 #include "util/error.h"
 
@@ -21,7 +25,9 @@ const char* kUsage =
     "rig-sim: ground truth and the virtual projector-camera rig\n"
     "Usage: rig-sim COMMAND [OPTIONS]\n\n"
     "Commands:\n"
-    "  truth    write the ground-truth responses.h5 of a material description\n\n"
+    "  truth    write the ground-truth responses.h5 of a material description\n"
+    "  camera   compare an estimated camera model (homography.json, psf.json) with a virtual\n"
+    "           rig's truth\n\n"
     "Run 'rig-sim COMMAND --help' for a command's options.\n";
 
 int truth(int argc, char** argv) {
@@ -91,6 +97,54 @@ int truth(int argc, char** argv) {
   });
 }
 
+int camera_error(int argc, char** argv) {
+  cli::Tool tool("rig-sim camera",
+                 "Compare an estimated camera model with the virtual rig's truth: the mapping "
+                 "(homography-fit) against the true homography bent by the true lens over the ROI, "
+                 "and the system's blur (psf-fit) against the true camera PSF and projector defocus. "
+                 "A comparison step: measurement tools never read a rig's optics.",
+                 "  rig-sim camera rig.json --homography calib/homography.json --psf calib/psf.json \\\n"
+                 "      --roi 36,24,32,32 -o calib/camera-error.json\n");
+  fs::path rig_path, homography_path, psf_path;
+  Rect roi{};
+  tool.app().add_option("rig", rig_path, "The virtual rig file the captures were made with")->required();
+  tool.describe_output("Output camera-error.json (camera-error/1)", "camera-error.json");
+  tool.option("--homography", homography_path, "homography.json from homography-fit")->required();
+  tool.option("--psf", psf_path, "psf.json from psf-fit");
+  tool.option("--roi", roi, "Projector pixels X,Y,W,H the mapping is compared over (default: the rig's "
+                            "geometry.roi)");
+  return tool.run(argc, argv, [&] {
+    const fs::path out = tool.standard().output;
+    io::check_output(out, tool.standard().overwrite, {rig_path, homography_path, psf_path});
+    const sim::RigOptions rig = sim::read_rig(rig_path);
+    const geometry::Calibration cal = geometry::read_calibration(homography_path);
+    std::optional<sim::EstimatedBlur> blur;
+    if (!psf_path.empty()) {
+      const geometry::PsfModel p = geometry::read_psf_model(psf_path);
+      blur = sim::EstimatedBlur{p.psf, p.defocus_px};
+    }
+    if (roi.empty()) roi = rig.geometry.effective_roi(rig.projector.resolution);
+    io::Manifest m = tool.manifest("camera-error/1");
+    m.add_input(rig_path);
+    m.add_input(homography_path);
+    if (!psf_path.empty()) m.add_input(psf_path);
+    const io::Json fields = sim::compare_camera(rig, cal, blur, roi);
+    for (auto& [k, v] : fields.items()) m[k] = v;
+    m.write(out);
+    char line[240];
+    std::snprintf(line, sizeof line, "%s: mapping RMS %.4f px, max %.4f px", out.string().c_str(),
+                  fields["mapping"]["rms_px"].get<double>(), fields["mapping"]["max_px"].get<double>());
+    std::string text = line;
+    if (blur) {
+      std::snprintf(line, sizeof line, "; system PSF width %+.1f%% (centre), %+.1f%% (corners)",
+                    100 * fields["psf"]["relative_error_centre"].get<double>(),
+                    100 * fields["psf"]["relative_error_corner"].get<double>());
+      text += line;
+    }
+    tool.note(text);
+  });
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -103,6 +157,7 @@ int main(int argc, char** argv) {
     return 0;
   }
   if (!std::strcmp(argv[1], "truth")) return truth(argc - 1, argv + 1);
+  if (!std::strcmp(argv[1], "camera")) return camera_error(argc - 1, argv + 1);
   std::cerr << "rig-sim: error: unknown command '" << argv[1] << "'; run 'rig-sim --help'\n";
   return 2;
 }

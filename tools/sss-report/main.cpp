@@ -37,8 +37,10 @@ int main(int argc, char** argv) {
   fs::path markdown;
   std::vector<std::vector<std::string>> methods;
   tool.describe_output("The report (report/1, its own manifest)", "report.json");
-  tool.option("--homography", in.homography,
-              "homography.json (fitted with --truth-rig on a virtual rig for the error vs truth)");
+  tool.option("--homography", in.homography, "homography.json (homography-fit): the estimated mapping");
+  tool.option("--psf", in.psf, "psf.json (psf-fit): the estimated blur");
+  tool.option("--camera-error", in.camera_error,
+              "camera-error.json (rig-sim camera, a virtual rig): the camera model's error vs truth");
   tool.option("--responses", in.responses,
               "Measured responses.h5 (extracted with --truth on a virtual rig for the error vs truth)");
   tool.app()
@@ -61,7 +63,7 @@ int main(int argc, char** argv) {
       in.methods.push_back({m[0], m[1], m[2], m.size() > 3 ? fs::path(m[3]) : fs::path()});
     }
     std::vector<fs::path> inputs;
-    for (const fs::path& p : {in.homography, in.responses})
+    for (const fs::path& p : {in.homography, in.psf, in.camera_error, in.responses})
       if (!p.empty()) inputs.push_back(p);
     for (const auto& m : in.methods) {
       inputs.push_back(m.model);
