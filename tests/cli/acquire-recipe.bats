@@ -66,7 +66,7 @@ PY
   # Every step ran once: 25 grid, 2 dots, white and 2 x 2 black captures.
   [[ $(grep -c "bin/cam-bracket" make.log) == 32 ]] || false
   [[ $(grep -c "bin/extract-responses" make.log) == 1 ]] || false
-  validate out/responses.h5.json out/calib/homography.json out/calib/flat.exr.json \
+  validate out/responses.h5.json out/calib/homography.json out/calib/psf.json out/calib/flat.exr.json \
     out/calib/black.h5.json out/calib/black-cover.h5.json out/patterns/patterns.json
   # One capture, merge and demosaic per grid pattern.
   [[ $(ls out/raw/grid-*.h5 | wc -l) == 25 ]] || false
@@ -76,6 +76,10 @@ PY
   [[ $(json out/responses.h5.json '.white_balance.source') == white ]] || false
   at_most "$(tl-rig-capture check-homography --rig "$TL_SOURCE_DIR/examples/rigs/small.json" \
     out/calib/homography.json)" 0.1
+  # The comparison step agrees, and the blur comes out of the dots within 5% of the truth.
+  validate out/calib/camera-error.json
+  at_most "$(json out/calib/camera-error.json '.mapping.rms_px')" 0.1
+  at_most "$(json out/calib/camera-error.json '.psf.relative_error_centre | fabs')" 0.05
   # Today's accuracy (camera blur not yet deconvolved): energy within a few per cent, the
   # per-response error ~45%. Bounds that catch a regression, not the 3% target.
   at_most "$(json out/responses.h5.json '.stats.truth.energy_median')" 0.05
@@ -91,18 +95,21 @@ PY
   [[ $(mtimes) == "$before" ]] || false
 }
 
-@test "after a recalibration only extract-responses runs; a parameter re-runs its steps only" {
+@test "after a recalibration only the blur, its check and extract-responses run; a parameter re-runs its steps only" {
   shift_homography out/calib/homography.json 0.4 -0.3
   run make -n "${recipe[@]}"
   assert_success
-  [[ $(grep -c "bin/" <<< "$output") == 1 ]] || false
+  [[ $(grep -c "bin/" <<< "$output") == 3 ]] || false
+  assert_output --partial "bin/psf-fit"
+  assert_output --partial "bin/rig-sim camera"
   assert_output --partial "bin/extract-responses"
-  before=$(mtimes | grep -v -e '^out/responses.h5' -e '^out/calib/homography.json')
+  changed='^out/\(responses.h5\|calib/homography.json\|calib/psf.json\|calib/camera-error.json\)'
+  before=$(mtimes | grep -v -e "$changed")
   old=$(sha256sum out/responses.h5)
   run make "${recipe[@]}"
   assert_success
-  [[ $(grep -c "bin/" <<< "$output") == 1 ]] || false
-  [[ $(mtimes | grep -v -e '^out/responses.h5' -e '^out/calib/homography.json') == "$before" ]] || false
+  [[ $(grep -c "bin/" <<< "$output") == 3 ]] || false
+  [[ $(mtimes | grep -v -e "$changed") == "$before" ]] || false
   [[ $(sha256sum out/responses.h5) != "$old" ]] || false
   run make -q "${recipe[@]}"
   assert_success

@@ -41,7 +41,7 @@ dots_fixture() {
   run homography-fit --patterns pat/patterns.json -o h.json white=x.exr
   assert_failure 2
   assert_output --partial "not a dots pattern"
-  for bad in "--bogus" "--gate 0.7" "--ransac-px x" "--min-points 2"; do
+  for bad in "--bogus" "--gate 0.7" "--ransac-px x" "--min-points 2" "--lens fisheye" "--max-rms-px 0"; do
     run homography-fit --patterns pat/patterns.json --images rgb -o h.json $bad
     assert_failure 2
     assert_output --regexp "^homography-fit: error: "
@@ -57,18 +57,17 @@ dots_fixture() {
   validate h.json
   err=$(tl-rig-capture check-homography --rig "$RIG" h.json)
   at_most "$err" 0.1
-  # --truth-rig records the same comparison in the file's stats.
-  run homography-fit --patterns pat/patterns.json --images rgb -o t.json --truth-rig "$RIG" --quiet
+  # The comparison step (rig-sim camera) measures the same over the whole projector.
+  run rig-sim camera "$RIG" --homography h.json --roi 0,0,256,192 -o e.json --quiet
   assert_success
-  validate t.json
-  vs=$(/usr/bin/python3 -c "import json; print(json.load(open('t.json'))['stats']['truth']['rms_px'])")
+  validate e.json
+  vs=$(jq -r .mapping.rms_px e.json)
   at_most "$vs" 0.1
   /usr/bin/python3 -c "import sys; sys.exit(0 if abs($vs - $err) <= 1e-6 + 0.01 * $err else 1)"
-  run homography-fit --patterns pat/patterns.json --images rgb -o t2.json \
-    --truth-rig "$TL_SOURCE_DIR/examples/rigs/default.json"
+  run rig-sim camera "$TL_SOURCE_DIR/examples/rigs/default.json" --homography h.json -o e2.json
   assert_failure 1
-  assert_output --partial "pass the rig file the captures were made with"
-  assert_not_exist t2.json
+  assert_output --partial "compare with the rig file the captures were made with"
+  assert_not_exist e2.json
   # Named captures of two patterns work too, and the run is deterministic.
   run homography-fit --patterns pat/patterns.json -o h2.json --quiet dots-0=rgb/dots-0.exr dots-2=rgb/dots-2.exr
   assert_success

@@ -82,7 +82,11 @@ int main(int argc, char** argv) {
     const auto start = std::chrono::steady_clock::now();
     if (!(match_opt.gate > 0 && match_opt.gate < 0.5))
       throw UsageError("--gate must be in (0, 0.5), got " + std::to_string(match_opt.gate));
-    fit_opt.lens = geometry::parse_lens_model(lens);
+    try {
+      fit_opt.lens = geometry::parse_lens_model(lens);
+    } catch (const Error& e) {
+      throw UsageError(std::string("--lens: ") + e.what(), "use none, radial or brown");
+    }
     if (std::string why; !fit_opt.IsValid(&why)) throw UsageError(why);
     const fs::path out = tool.standard().output;
     io::check_output(out, tool.standard().overwrite, {patterns_path});
