@@ -6,11 +6,16 @@ namespace tl::camera {
 
 const char* cfa_name(Cfa c) {
   switch (c) {
-    case Cfa::kRGGB: return "RGGB";
-    case Cfa::kBGGR: return "BGGR";
-    case Cfa::kGRBG: return "GRBG";
-    case Cfa::kGBRG: return "GBRG";
-    case Cfa::kMono: return "mono";
+    case Cfa::kRGGB:
+      return "RGGB";
+    case Cfa::kBGGR:
+      return "BGGR";
+    case Cfa::kGRBG:
+      return "GRBG";
+    case Cfa::kGBRG:
+      return "GBRG";
+    case Cfa::kMono:
+      return "mono";
   }
   return "?";
 }

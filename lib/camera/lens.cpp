@@ -67,7 +67,8 @@ cv::Point2d undistort(const Distortion& d, Size camera, cv::Point2d distorted) {
 
 cv::Point2d apply(const cv::Matx33d& h, cv::Point2d p) {
   const double w = h(2, 0) * p.x + h(2, 1) * p.y + h(2, 2);
-  return {(h(0, 0) * p.x + h(0, 1) * p.y + h(0, 2)) / w, (h(1, 0) * p.x + h(1, 1) * p.y + h(1, 2)) / w};
+  return {(h(0, 0) * p.x + h(0, 1) * p.y + h(0, 2)) / w,
+          (h(1, 0) * p.x + h(1, 1) * p.y + h(1, 2)) / w};
 }
 
 Mapping pinhole(const cv::Matx33d& h, Size projector, Size camera) {
@@ -80,7 +81,9 @@ Mapping pinhole(const cv::Matx33d& h, Size projector, Size camera) {
   return m;
 }
 
-cv::Point2d Mapping::to_camera(cv::Point2d p) const { return distort(distortion, camera, apply(h, p)); }
+cv::Point2d Mapping::to_camera(cv::Point2d p) const {
+  return distort(distortion, camera, apply(h, p));
+}
 
 cv::Point2d Mapping::to_projector(cv::Point2d c) const {
   const cv::Point2d ideal = undistort(distortion, camera, c);
@@ -102,7 +105,8 @@ MappingError compare_mappings(const Mapping& fitted, const Mapping& truth, Rect 
   double sum = 0;
   for (int j = 0; j <= steps; ++j)
     for (int i = 0; i <= steps; ++i) {
-      const cv::Point2d p(roi.x + (roi.w - 1) * double(i) / steps, roi.y + (roi.h - 1) * double(j) / steps);
+      const cv::Point2d p(roi.x + (roi.w - 1) * double(i) / steps,
+                          roi.y + (roi.h - 1) * double(j) / steps);
       const cv::Point2d d = fitted.to_camera(p) - truth.to_camera(p);
       const double d2 = d.dot(d);
       sum += d2;

@@ -83,6 +83,7 @@ struct MappingError {
   double rms_px = 0, max_px = 0;
   int points = 0;
 };
-MappingError compare_mappings(const Mapping& fitted, const Mapping& truth, Rect roi, int steps = 16);
+MappingError compare_mappings(const Mapping& fitted, const Mapping& truth, Rect roi,
+                              int steps = 16);
 
 }  // namespace tl::camera

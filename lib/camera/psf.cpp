@@ -10,8 +10,12 @@ namespace {
 
 constexpr double kPi = 3.14159265358979323846;
 
-double phi(double z) { return std::exp(-z * z / 2) / std::sqrt(2 * kPi); }
-double cdf(double z) { return 0.5 * std::erfc(-z / std::sqrt(2.0)); }
+double phi(double z) {
+  return std::exp(-z * z / 2) / std::sqrt(2 * kPi);
+}
+double cdf(double z) {
+  return 0.5 * std::erfc(-z / std::sqrt(2.0));
+}
 
 std::string num(double v) {
   char b[32];
@@ -90,7 +94,8 @@ std::vector<double> defocus_taps(double sigma) {
   const int n = int(std::ceil(kPsfCutSigmas * sigma - 1e-12));
   std::vector<double> t(std::size_t(2 * n + 1));
   double sum = 0;
-  for (int k = -n; k <= n; ++k) sum += t[std::size_t(k + n)] = pixel_response_integral(k - 0.5, k + 0.5, sigma);
+  for (int k = -n; k <= n; ++k)
+    sum += t[std::size_t(k + n)] = pixel_response_integral(k - 0.5, k + 0.5, sigma);
   for (double& v : t) v /= sum;
   return t;
 }

@@ -300,9 +300,8 @@ struct Refined {
 };
 
 Refined refine(const std::vector<cv::Point2d>& src, const std::vector<cv::Point2d>& dst,
-               const std::vector<std::size_t>& use, const cv::Matx33d& tp, const cv::Matx33d& tc,
-               double sc, cv::Point2d cm, const camera::LensFrame& frame, const Refined& start,
-               const FitOptions& opt) {
+               const std::vector<std::size_t>& use, const cv::Matx33d& tp, double sc, cv::Point2d cm,
+               const camera::LensFrame& frame, const Refined& start, const FitOptions& opt) {
   Refined out = start;
   ceres::Problem problem;
   for (auto i : use) {
@@ -398,7 +397,7 @@ HomographyFit fit_homography(const std::vector<PatternMatch>& matches, Size proj
   std::vector<double> residual(src.size());
   int iterations = 0;
   for (int round = 0;; ++round) {
-    r = refine(src, dst, in, tp, tc, sc, cm, frame, r, opt);
+    r = refine(src, dst, in, tp, sc, cm, frame, r, opt);
     iterations += r.iterations;
     if (!r.converged)
       throw Error("the mapping's refinement did not converge (" + r.message + ")",

@@ -1,8 +1,9 @@
 #include "geometry/psf_fit.h"
 
+#include <ceres/ceres.h>
+
 #include <Eigen/Dense>
 #include <algorithm>
-#include <ceres/ceres.h>
 #include <cmath>
 #include <map>
 
@@ -14,10 +15,10 @@ namespace tl::geometry {
 namespace {
 
 // The fit's bounds. The patches are cut for the widest blur they allow.
-constexpr double kMaxHaloSigma = 3.0;   // camera pixels
-constexpr double kMaxDefocus = 1.0;     // projector pixels
-constexpr double kMaxCoreSigma = 2.5;   // camera pixels, anywhere on the frame
-constexpr int kCells = 3;               // cells per camera pixel and axis, as camera/optics.h
+constexpr double kMaxHaloSigma = 3.0;  // camera pixels
+constexpr double kMaxDefocus = 1.0;    // projector pixels
+constexpr double kMaxCoreSigma = 2.5;  // camera pixels, anywhere on the frame
+constexpr int kCells = 3;              // cells per camera pixel and axis, as camera/optics.h
 // Cells beyond a pixel's edge its response can reach: 2 sigma of the widest Gaussian.
 constexpr int kMargin = 6;  // pixels, >= kPsfCutSigmas * max(kMaxHaloSigma, kMaxCoreSigma)
 
@@ -68,12 +69,13 @@ struct Patch {
   std::vector<std::uint32_t> start;  // cell c owns [start[c], start[c + 1])
   std::vector<std::uint32_t> index;  // into proj, row-major
   std::vector<float> share;
-  double radius = 0;                 // frame radius of the patch's centre
-  std::vector<double> data;          // cam.w * cam.h mosaic values (NaN: not usable)
-  std::vector<int> channel;          // their colours
+  double radius = 0;         // frame radius of the patch's centre
+  std::vector<double> data;  // cam.w * cam.h mosaic values (NaN: not usable)
+  std::vector<int> channel;  // their colours
 };
 
-Patch make_patch(const cv::Mat& pattern, double white_level, const camera::Mapping& mapping, Rect cam) {
+Patch make_patch(const cv::Mat& pattern, double white_level, const camera::Mapping& mapping,
+                 Rect cam) {
   Patch p;
   p.cam = cam;
   p.cells_w = (cam.w + 2 * kMargin) * kCells;
@@ -107,9 +109,11 @@ Patch make_patch(const cv::Mat& pattern, double white_level, const camera::Mappi
   p.start = f.start;
   p.index.resize(f.xy.size());
   for (std::size_t e = 0; e < f.xy.size(); ++e)
-    p.index[e] = std::uint32_t((int(f.xy[e] >> 16) - p.proj.y) * p.proj.w + int(f.xy[e] & 0xffff) - p.proj.x);
+    p.index[e] = std::uint32_t((int(f.xy[e] >> 16) - p.proj.y) * p.proj.w + int(f.xy[e] & 0xffff) -
+                               p.proj.x);
   p.share = f.weight;
-  p.radius = camera::frame_radius(mapping.camera, cam.x + (cam.w - 1) / 2.0, cam.y + (cam.h - 1) / 2.0);
+  p.radius =
+      camera::frame_radius(mapping.camera, cam.x + (cam.w - 1) / 2.0, cam.y + (cam.h - 1) / 2.0);
   return p;
 }
 
@@ -125,14 +129,16 @@ void render(const Patch& p, const camera::Psf& psf, double defocus, std::vector<
       for (int x = 0; x < w; ++x) {
         double a = 0;
         for (int d = -r; d <= r; ++d)
-          if (x + d >= 0 && x + d < w) a += t[std::size_t(d + r)] * p.light[std::size_t(y) * w + x + d];
+          if (x + d >= 0 && x + d < w)
+            a += t[std::size_t(d + r)] * p.light[std::size_t(y) * w + x + d];
         rows[std::size_t(y) * w + x] = a;
       }
     for (int y = 0; y < h; ++y)
       for (int x = 0; x < w; ++x) {
         double a = 0;
         for (int d = -r; d <= r; ++d)
-          if (y + d >= 0 && y + d < h) a += t[std::size_t(d + r)] * rows[std::size_t(y + d) * w + x];
+          if (y + d >= 0 && y + d < h)
+            a += t[std::size_t(d + r)] * rows[std::size_t(y + d) * w + x];
         lit[std::size_t(y) * w + x] = a;
       }
   }
@@ -160,7 +166,8 @@ void render(const Patch& p, const camera::Psf& psf, double defocus, std::vector<
     for (int y = 0; y < p.cam.h; ++y)
       for (int x = 0; x < p.cam.w; ++x) {
         double a = 0;
-        for (int k = t.lo; k < t.hi; ++k) a += t.t[std::size_t(k)] * tmp[std::size_t(y * kCells + k) * p.cam.w + x];
+        for (int k = t.lo; k < t.hi; ++k)
+          a += t.t[std::size_t(k)] * tmp[std::size_t(y * kCells + k) * p.cam.w + x];
         out[std::size_t(y) * p.cam.w + x] += weight * a;
       }
   };
@@ -223,28 +230,33 @@ bool PsfFitOptions::IsValid(std::string* error) const {
     if (error) *error = std::move(m);
     return false;
   };
-  if (max_dots < 8) return fail("at least 8 dots are needed, got max_dots " + std::to_string(max_dots));
+  if (max_dots < 8)
+    return fail("at least 8 dots are needed, got max_dots " + std::to_string(max_dots));
   if (max_iterations < 1) return fail("the fit needs at least one iteration");
   if (!(max_residual > 0)) return fail("the largest accepted residual must be positive");
   return true;
 }
 
-cv::Mat render_patch(const cv::Mat& pattern_image, double white_level, const camera::Mapping& mapping,
-                     const camera::Psf& psf, double defocus_px, Rect camera_patch) {
+cv::Mat render_patch(const cv::Mat& pattern_image, double white_level,
+                     const camera::Mapping& mapping, const camera::Psf& psf, double defocus_px,
+                     Rect camera_patch) {
   const Patch p = make_patch(pattern_image, white_level, mapping, camera_patch);
   std::vector<double> img;
   render(p, psf, defocus_px, img);
   cv::Mat out(camera_patch.h, camera_patch.w, CV_64FC1);
   for (int y = 0; y < camera_patch.h; ++y)
-    for (int x = 0; x < camera_patch.w; ++x) out.at<double>(y, x) = img[std::size_t(y) * camera_patch.w + x];
+    for (int x = 0; x < camera_patch.w; ++x)
+      out.at<double>(y, x) = img[std::size_t(y) * camera_patch.w + x];
   return out;
 }
 
-PsfFit fit_psf(const std::vector<DotCapture>& captures, const camera::Mapping& mapping, const PsfFitOptions& opt) {
+PsfFit fit_psf(const std::vector<DotCapture>& captures, const camera::Mapping& mapping,
+               const PsfFitOptions& opt) {
   std::string why;
   if (!opt.IsValid(&why)) throw Error(why);
   const Size cam = mapping.camera;
-  const double scale = std::sqrt(mapping.density({mapping.projector.w / 2.0, mapping.projector.h / 2.0}));
+  const double scale =
+      std::sqrt(mapping.density({mapping.projector.w / 2.0, mapping.projector.h / 2.0}));
 
   // Candidate dots: every regular dot whose patch lies inside the frame, binned over the frame
   // so that the ones taken spread evenly (centre and corners alike: the blur varies).
@@ -258,15 +270,18 @@ PsfFit fit_psf(const std::vector<DotCapture>& captures, const camera::Mapping& m
   for (std::size_t k = 0; k < captures.size(); ++k) {
     const DotCapture& c = captures[k];
     if (!c.pattern || c.pattern->kind != acquire::PatternKind::kDots)
-      throw Error(quote(c.name) + " is not the capture of a dots pattern", "pass the dots-* captures only");
+      throw Error(quote(c.name) + " is not the capture of a dots pattern",
+                  "pass the dots-* captures only");
     if (c.mosaic.type() != CV_32FC1 || c.mosaic.cols != cam.w || c.mosaic.rows != cam.h)
-      throw Error(quote(c.name) + " is not a one-channel " + to_string(cam) + " mosaic",
-                  "pass the HDR mosaics (hdr-merge's output) of the camera the mapping was fitted for");
+      throw Error(
+          quote(c.name) + " is not a one-channel " + to_string(cam) + " mosaic",
+          "pass the HDR mosaics (hdr-merge's output) of the camera the mapping was fitted for");
     for (const auto& d : c.pattern->dots) {
       const cv::Point2d at = mapping.to_camera({double(d[0]), double(d[1])});
       if (!std::isfinite(at.x)) continue;
-      const double radius_px = (c.pattern->radius + 0.5 + camera::kPsfCutSigmas * kMaxDefocus) * scale +
-                               camera::kPsfCutSigmas * kMaxHaloSigma + 1;
+      const double radius_px =
+          (c.pattern->radius + 0.5 + camera::kPsfCutSigmas * kMaxDefocus) * scale +
+          camera::kPsfCutSigmas * kMaxHaloSigma + 1;
       if (at.x - radius_px < 0 || at.y - radius_px < 0 || at.x + radius_px > cam.w - 1 ||
           at.y + radius_px > cam.h - 1)
         continue;
@@ -289,10 +304,12 @@ PsfFit fit_psf(const std::vector<DotCapture>& captures, const camera::Mapping& m
     if (!any) break;
   }
   if (chosen.size() < 8)
-    throw Error("only " + std::to_string(chosen.size()) + " dots lie inside the camera frame with room for "
-                    "their blur; the PSF fit needs at least 8",
-                "project dots over more of the frame (proj-pattern --dot-roi, more --dot-shifts) or check "
-                "that the mapping belongs to these captures");
+    throw Error(
+        "only " + std::to_string(chosen.size()) +
+            " dots lie inside the camera frame with room for "
+            "their blur; the PSF fit needs at least 8",
+        "project dots over more of the frame (proj-pattern --dot-roi, more --dot-shifts) or check "
+        "that the mapping belongs to these captures");
 
   std::vector<Patch> patches;
   patches.reserve(chosen.size());
@@ -309,7 +326,8 @@ PsfFit fit_psf(const std::vector<DotCapture>& captures, const camera::Mapping& m
       it = rendered.emplace(c.capture, acquire::render_pattern(one, *dc.pattern)).first;
     }
     const int r = int(std::ceil(c.radius_px));
-    const Rect box{int(std::lround(c.at.x)) - r, int(std::lround(c.at.y)) - r, 2 * r + 1, 2 * r + 1};
+    const Rect box{int(std::lround(c.at.x)) - r, int(std::lround(c.at.y)) - r, 2 * r + 1,
+                   2 * r + 1};
     Patch p = make_patch(it->second, it->second.depth() == CV_16U ? 65535.0 : 255.0, mapping, box);
     p.data.resize(std::size_t(box.w) * box.h);
     p.channel.resize(p.data.size());
@@ -324,12 +342,14 @@ PsfFit fit_psf(const std::vector<DotCapture>& captures, const camera::Mapping& m
   }
   if (!(data_ss > 0))
     throw Error("the dot captures hold no light where the mapping puts the dots",
-                "check that the captures show the dot patterns on the white cover and belong to this mapping");
+                "check that the captures show the dot patterns on the white cover and belong to "
+                "this mapping");
 
   // Start from a sharp core and a faint halo (so the halo's sigma has a gradient).
   double x[kParams] = {0.6, 0.0, opt.fit_halo ? 0.05 : 0.0, opt.fit_halo ? 1.5 : 0.0,
                        opt.fit_defocus ? 0.2 : 0.0};
-  const std::array<bool, kParams> free{true, opt.fit_growth, opt.fit_halo, opt.fit_halo, opt.fit_defocus};
+  const std::array<bool, kParams> free{true, opt.fit_growth, opt.fit_halo, opt.fit_halo,
+                                       opt.fit_defocus};
   const double fixed[kParams] = {x[0], x[1], x[2], x[3], x[4]};
   ceres::Problem problem;
   for (const Patch& p : patches) {
@@ -398,20 +418,26 @@ PsfFit fit_psf(const std::vector<DotCapture>& captures, const camera::Mapping& m
   fit.width_corner_px = camera::system_width(fit.psf, fit.defocus_px, scale, 1);
   if (!(fit.residual <= opt.max_residual)) {
     char b[240];
-    std::snprintf(b, sizeof b, "the PSF model fits the dot captures with a relative residual of %.3f (noise "
-                  "alone would leave about %.3f), above the %.3g accepted", fit.residual, fit.noise_floor,
-                  opt.max_residual);
-    throw Error(b, "check that the dots are in focus and unsaturated and the cover did not move since the "
-                   "mapping was fitted; --max-residual accepts more");
+    std::snprintf(b, sizeof b,
+                  "the PSF model fits the dot captures with a relative residual of %.3f (noise "
+                  "alone would leave about %.3f), above the %.3g accepted",
+                  fit.residual, fit.noise_floor, opt.max_residual);
+    throw Error(
+        b,
+        "check that the dots are in focus and unsaturated and the cover did not move since the "
+        "mapping was fitted; --max-residual accepts more");
   }
   return fit;
 }
 
 namespace {
 
-double number_field(const io::Json& j, const char* key, const std::string& source, const std::string& where) {
-  if (!j.is_object() || !j.contains(key) || !j[key].is_number() || !std::isfinite(j[key].get<double>()))
-    throw Error(quote(source) + ": " + where + key + " must be a finite number", "rewrite it with psf-fit");
+double number_field(const io::Json& j, const char* key, const std::string& source,
+                    const std::string& where) {
+  if (!j.is_object() || !j.contains(key) || !j[key].is_number() ||
+      !std::isfinite(j[key].get<double>()))
+    throw Error(quote(source) + ": " + where + key + " must be a finite number",
+                "rewrite it with psf-fit");
   return j[key].get<double>();
 }
 
@@ -429,7 +455,8 @@ void to_json(const PsfModel& m, io::Json& out) {
 PsfModel read_psf_model(const std::filesystem::path& path) {
   const io::Json doc = io::read_manifest(path, "psf");
   const std::string source = path.string();
-  if (!doc.contains("psf")) throw Error(quote(source) + ": psf is required", "rewrite it with psf-fit");
+  if (!doc.contains("psf"))
+    throw Error(quote(source) + ": psf is required", "rewrite it with psf-fit");
   const io::Json& p = doc["psf"];
   PsfModel m;
   m.psf.sigma_px = number_field(p, "sigma_px", source, "psf.");
@@ -437,7 +464,8 @@ PsfModel read_psf_model(const std::filesystem::path& path) {
   m.psf.halo_weight = number_field(p, "halo_weight", source, "psf.");
   m.psf.halo_sigma_px = number_field(p, "halo_sigma_px", source, "psf.");
   m.defocus_px = number_field(doc, "defocus_px", source, "");
-  if (std::string why; !m.psf.IsValid(&why)) throw Error(quote(source) + ": " + why, "rewrite it with psf-fit");
+  if (std::string why; !m.psf.IsValid(&why))
+    throw Error(quote(source) + ": " + why, "rewrite it with psf-fit");
   if (!(m.defocus_px >= 0 && m.defocus_px <= 5))
     throw Error(quote(source) + ": defocus_px must be in [0, 5]", "rewrite it with psf-fit");
   return m;

@@ -39,7 +39,7 @@ struct DotCapture {
   const acquire::Pattern* pattern = nullptr;  // a PatternKind::kDots pattern
   cv::Mat mosaic;  // CV_32FC1 camera resolution: black-subtracted, flat-fielded HDR mosaic
   camera::Cfa cfa = camera::Cfa::kMono;  // the mosaic's layout
-  std::string name;  // for messages (the file)
+  std::string name;                      // for messages (the file)
 };
 
 struct PsfFitOptions {
@@ -57,14 +57,14 @@ struct PsfFitOptions {
 
 struct PsfFit {
   camera::Psf psf;
-  double defocus_px = 0;      // projector pixels
-  int dots = 0;               // dots fitted
-  int pixels = 0;             // mosaic pixels in their patches
-  double residual = 0;        // relative RMS residual ||data - model|| / ||data||
-  double noise_floor = 0;     // the same residual the captures' noise alone would leave
-                              // (estimated from the patches' background pixels)
+  double defocus_px = 0;   // projector pixels
+  int dots = 0;            // dots fitted
+  int pixels = 0;          // mosaic pixels in their patches
+  double residual = 0;     // relative RMS residual ||data - model|| / ||data||
+  double noise_floor = 0;  // the same residual the captures' noise alone would leave
+                           // (estimated from the patches' background pixels)
   int iterations = 0;
-  double scale = 1;           // camera pixels per projector pixel (linear) at the centre
+  double scale = 1;  // camera pixels per projector pixel (linear) at the centre
   // The system's RMS width (camera/psf.h: system_width) at the centre and in the corners.
   double width_centre_px = 0, width_corner_px = 0;
 };
@@ -80,8 +80,9 @@ PsfFit fit_psf(const std::vector<DotCapture>& captures, const camera::Mapping& m
 // The renderer fit_psf() uses, for tests: the noise-free image of `pattern_image` (projector
 // resolution, any type, values / white_level) through `mapping`, `psf` and `defocus_px` at
 // the camera pixels [x0, x0 + w) x [y0, y0 + h), CV_64FC1.
-cv::Mat render_patch(const cv::Mat& pattern_image, double white_level, const camera::Mapping& mapping,
-                     const camera::Psf& psf, double defocus_px, Rect camera_patch);
+cv::Mat render_patch(const cv::Mat& pattern_image, double white_level,
+                     const camera::Mapping& mapping, const camera::Psf& psf, double defocus_px,
+                     Rect camera_patch);
 
 // psf/1 (docs/formats.md): the kind-specific fields "psf" {sigma_px, growth, halo_weight,
 // halo_sigma_px}, "defocus_px", "camera", "projector"; and back, with every value checked

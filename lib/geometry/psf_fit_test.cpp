@@ -20,10 +20,13 @@ namespace {
 
 std::filesystem::path source_dir() {
   const char* s = std::getenv("TL_SOURCE_DIR");
-  return s ? std::filesystem::path(s) : std::filesystem::path(__FILE__).parent_path().parent_path().parent_path();
+  return s ? std::filesystem::path(s)
+           : std::filesystem::path(__FILE__).parent_path().parent_path().parent_path();
 }
 
-sim::RigOptions realistic() { return sim::read_rig(source_dir() / "examples/rigs/realistic.json"); }
+sim::RigOptions realistic() {
+  return sim::read_rig(source_dir() / "examples/rigs/realistic.json");
+}
 
 acquire::PatternSet dot_patterns(const sim::RigOptions& rig) {
   acquire::PatternOptions opt;
@@ -36,7 +39,8 @@ acquire::PatternSet dot_patterns(const sim::RigOptions& rig) {
 
 // The flat-fielded mosaic of one pattern on the cover, noise-free: the pattern's own light over
 // the white's, per pixel (what hdr-merge --black --flat gives up to a colour's scale).
-cv::Mat flat_fielded(sim::VirtualRig& rig, const acquire::PatternSet& set, const acquire::Pattern& p) {
+cv::Mat flat_fielded(sim::VirtualRig& rig, const acquire::PatternSet& set,
+                     const acquire::Pattern& p) {
   rig.show(acquire::render_pattern(set, set.find("white")));
   const cv::Mat white = rig.signal_rate();
   rig.show(acquire::render_pattern(set, p));
@@ -62,7 +66,8 @@ TEST(PsfFit, TheRendererIsTheCameraModelTheRigRendersWith) {
     double worst = 0;
     for (int y = 0; y < patch.h; ++y)
       for (int x = 0; x < patch.w; ++x)
-        worst = std::max(worst, std::fabs(mine.at<double>(y, x) - full.at<cv::Vec3f>(patch.y + y, patch.x + x)[1]));
+        worst = std::max(worst, std::fabs(mine.at<double>(y, x) -
+                                          full.at<cv::Vec3f>(patch.y + y, patch.x + x)[1]));
     return worst;
   };
   // The same model up to float rounding (the dots' light is 1)...
@@ -87,11 +92,14 @@ TEST(PsfFit, RecoversTheRealisticRigsBlurFromNoiseFreeDots) {
   const double scale = std::sqrt(opt.mapping().density({52, 40}));
   const double tc = camera::system_width(truth, opt.projector.defocus_px, scale, 0);
   const double tk = camera::system_width(truth, opt.projector.defocus_px, scale, 1);
-  std::printf("[ psf ] sigma %.4f (%.4f) growth %.3f (%.3f) halo %.4f (%.4f) at %.3f (%.3f) defocus %.4f (%.4f); "
-              "width %.4f / %.4f (truth %.4f / %.4f); residual %.5f, %d dots\n",
-              fit.psf.sigma_px, truth.sigma_px, fit.psf.growth, truth.growth, fit.psf.halo_weight, truth.halo_weight,
-              fit.psf.halo_sigma_px, truth.halo_sigma_px, fit.defocus_px, opt.projector.defocus_px,
-              fit.width_centre_px, fit.width_corner_px, tc, tk, fit.residual, fit.dots);
+  std::printf(
+      "[ psf ] sigma %.4f (%.4f) growth %.3f (%.3f) halo %.4f (%.4f) at %.3f (%.3f) defocus %.4f "
+      "(%.4f); "
+      "width %.4f / %.4f (truth %.4f / %.4f); residual %.5f, %d dots\n",
+      fit.psf.sigma_px, truth.sigma_px, fit.psf.growth, truth.growth, fit.psf.halo_weight,
+      truth.halo_weight, fit.psf.halo_sigma_px, truth.halo_sigma_px, fit.defocus_px,
+      opt.projector.defocus_px, fit.width_centre_px, fit.width_corner_px, tc, tk, fit.residual,
+      fit.dots);
   // Noise-free and in the model's family: the parameters themselves come back.
   EXPECT_NEAR(fit.width_centre_px, tc, 0.01 * tc);
   EXPECT_NEAR(fit.width_corner_px, tk, 0.01 * tk);
@@ -122,7 +130,8 @@ TEST(PsfFit, ACaptureWithoutDotsOrTooFewDotsIsAClearError) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("at least 8"), std::string::npos) << e.what();
   }
-  EXPECT_THROW(fit_psf({{&set.find("white"), blank, opt.camera.cfa, "w.exr"}}, opt.mapping()), Error);
+  EXPECT_THROW(fit_psf({{&set.find("white"), blank, opt.camera.cfa, "w.exr"}}, opt.mapping()),
+               Error);
 }
 
 TEST(PsfFit, TheMappingWithTheLensBeatsAPinholeOnADistortedRig) {
@@ -139,16 +148,20 @@ TEST(PsfFit, TheMappingWithTheLensBeatsAPinholeOnADistortedRig) {
     }
   const Rect roi{0, 0, 104, 80};
   FitOptions lens;
-  const HomographyFit with = fit_homography(matches, opt.projector.resolution, opt.camera.resolution, lens);
+  const HomographyFit with =
+      fit_homography(matches, opt.projector.resolution, opt.camera.resolution, lens);
   FitOptions none;
   none.lens = LensModel::kNone;
   none.ransac_px = 20;  // a pinhole misses the bent dots by pixels: keep them all
   none.max_rms_px = 100;
-  const HomographyFit without = fit_homography(matches, opt.projector.resolution, opt.camera.resolution, none);
+  const HomographyFit without =
+      fit_homography(matches, opt.projector.resolution, opt.camera.resolution, none);
   const camera::MappingError e = camera::compare_mappings(with.mapping, opt.mapping(), roi);
   const camera::MappingError p = camera::compare_mappings(without.mapping, opt.mapping(), roi);
-  std::printf("[ lens ] with the lens: RMS %.4f max %.4f px (residual %.4f, k1 %.4f); pinhole: RMS %.3f max %.3f px\n",
-              e.rms_px, e.max_px, with.rms_px, with.mapping.distortion.k1, p.rms_px, p.max_px);
+  std::printf(
+      "[ lens ] with the lens: RMS %.4f max %.4f px (residual %.4f, k1 %.4f); pinhole: RMS %.3f "
+      "max %.3f px\n",
+      e.rms_px, e.max_px, with.rms_px, with.mapping.distortion.k1, p.rms_px, p.max_px);
   EXPECT_LT(e.rms_px, 0.05);
   EXPECT_LT(e.max_px, 0.2);
   EXPECT_GT(p.rms_px, 10 * e.rms_px);

@@ -15,7 +15,9 @@ io::Json matrix_json(const cv::Matx33d& m) {
 }
 
 io::Json psf_json(const camera::Psf& p) {
-  return {{"sigma_px", p.sigma_px}, {"growth", p.growth}, {"halo_weight", p.halo_weight},
+  return {{"sigma_px", p.sigma_px},
+          {"growth", p.growth},
+          {"halo_weight", p.halo_weight},
           {"halo_sigma_px", p.halo_sigma_px}};
 }
 
@@ -25,12 +27,13 @@ io::Json compare_camera(const RigOptions& rig, const camera::Mapping& mapping,
                         const std::optional<EstimatedBlur>& blur, Rect roi) {
   if (mapping.projector != rig.projector.resolution || mapping.camera != rig.camera.resolution)
     throw Error("the mapping is for a " + to_string(mapping.projector) + " projector and a " +
-                    to_string(mapping.camera) + " camera, the rig has " + to_string(rig.projector.resolution) +
-                    " and " + to_string(rig.camera.resolution),
+                    to_string(mapping.camera) + " camera, the rig has " +
+                    to_string(rig.projector.resolution) + " and " +
+                    to_string(rig.camera.resolution),
                 "compare with the rig file the captures were made with");
   if (roi.empty() || !roi.inside(rig.projector.resolution))
-    throw Error("the ROI " + to_string(roi) + " is not inside the " + to_string(rig.projector.resolution) +
-                    " projector",
+    throw Error("the ROI " + to_string(roi) + " is not inside the " +
+                    to_string(rig.projector.resolution) + " projector",
                 "pass the sample's ROI");
   const camera::Mapping truth = rig.mapping();
   const camera::Distortion& d = rig.camera.distortion;
@@ -40,11 +43,14 @@ io::Json compare_camera(const RigOptions& rig, const camera::Mapping& mapping,
                   {"psf", psf_json(rig.camera.psf())},
                   {"defocus_px", rig.projector.defocus_px}};
   const camera::MappingError e = camera::compare_mappings(mapping, truth, roi);
-  out["mapping"] = {{"rms_px", e.rms_px}, {"max_px", e.max_px}, {"points", e.points},
+  out["mapping"] = {{"rms_px", e.rms_px},
+                    {"max_px", e.max_px},
+                    {"points", e.points},
                     {"roi", {roi.x, roi.y, roi.w, roi.h}}};
   if (blur) {
     const cv::Point2d c(roi.x + roi.w / 2.0, roi.y + roi.h / 2.0);
-    const double true_scale = std::sqrt(truth.density(c)), est_scale = std::sqrt(mapping.density(c));
+    const double true_scale = std::sqrt(truth.density(c)),
+                 est_scale = std::sqrt(mapping.density(c));
     const camera::Psf tp = rig.camera.psf();
     const double tc = camera::system_width(tp, rig.projector.defocus_px, true_scale, 0);
     const double tk = camera::system_width(tp, rig.projector.defocus_px, true_scale, 1);

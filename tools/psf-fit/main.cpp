@@ -20,7 +20,8 @@ using namespace tl;
 namespace {
 
 const char* kExamples =
-    "  psf-fit --patterns patterns/patterns.json --homography calib/homography.json --images hdr \\\n"
+    "  psf-fit --patterns patterns/patterns.json --homography calib/homography.json --images hdr "
+    "\\\n"
     "      -o calib/psf.json\n"
     "      every dots-* pattern's flat-fielded HDR mosaic from hdr/<id>.exr\n"
     "  psf-fit --patterns p/patterns.json --homography h.json dots-0=hdr/dots-0.exr -o psf.json\n"
@@ -29,7 +30,8 @@ const char* kExamples =
     "      a single Gaussian (its sigma and growth towards the corners)\n";
 
 // ID=FILE arguments, or every dots pattern's <dir>/<id>.exr.
-std::map<std::string, fs::path> captures(const acquire::PatternSet& set, const std::vector<std::string>& args,
+std::map<std::string, fs::path> captures(const acquire::PatternSet& set,
+                                         const std::vector<std::string>& args,
                                          const fs::path& dir) {
   std::map<std::string, fs::path> out;
   for (const auto& a : args) {
@@ -38,25 +40,29 @@ std::map<std::string, fs::path> captures(const acquire::PatternSet& set, const s
       throw UsageError("capture " + quote(a) + " is not ID=FILE", "e.g. dots-0=hdr/dots-0.exr");
     const std::string id = a.substr(0, eq);
     if (set.find(id).kind != acquire::PatternKind::kDots)
-      throw UsageError("pattern " + quote(id) + " is not a dots pattern", "pass dots-* captures only");
+      throw UsageError("pattern " + quote(id) + " is not a dots pattern",
+                       "pass dots-* captures only");
     if (!out.emplace(id, a.substr(eq + 1)).second)
       throw UsageError("pattern " + quote(id) + " is given twice", "pass each capture once");
   }
   if (!dir.empty())
     for (const auto& p : set.patterns)
-      if (p.kind == acquire::PatternKind::kDots && !out.count(p.id)) out.emplace(p.id, dir / (p.id + ".exr"));
-  if (out.empty()) throw UsageError("no dot captures given", "pass --images DIR or ID=FILE arguments");
+      if (p.kind == acquire::PatternKind::kDots && !out.count(p.id))
+        out.emplace(p.id, dir / (p.id + ".exr"));
+  if (out.empty())
+    throw UsageError("no dot captures given", "pass --images DIR or ID=FILE arguments");
   return out;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  cli::Tool tool("psf-fit",
-                 "Estimate the blur of the projector-camera system (camera point spread: core, growth "
-                 "towards the corners, halo; projector defocus) from the HDR mosaics of the dot "
-                 "patterns on the white cover, under homography-fit's mapping.",
-                 kExamples);
+  cli::Tool tool(
+      "psf-fit",
+      "Estimate the blur of the projector-camera system (camera point spread: core, growth "
+      "towards the corners, halo; projector defocus) from the HDR mosaics of the dot "
+      "patterns on the white cover, under homography-fit's mapping.",
+      kExamples);
   fs::path patterns_path, homography_path, images_dir;
   std::vector<std::string> args;
   geometry::PsfFitOptions opt;
@@ -64,9 +70,10 @@ int main(int argc, char** argv) {
   tool.describe_output("Output psf.json (psf/1)", "psf.json");
   tool.option("--patterns", patterns_path, "The pattern set's patterns.json")->required();
   tool.option("--homography", homography_path, "homography.json from homography-fit")->required();
-  tool.option("--images", images_dir,
-              "Folder of the HDR mosaics (hdr-merge, black-subtracted and flat-fielded), <id>.exr per "
-              "dots pattern");
+  tool.option(
+      "--images", images_dir,
+      "Folder of the HDR mosaics (hdr-merge, black-subtracted and flat-fielded), <id>.exr per "
+      "dots pattern");
   tool.app().add_option("captures", args, "ID=FILE: the HDR mosaic of one dots pattern");
   tool.option("--max-dots", opt.max_dots, "Dots fitted, spread over the frame", 8, 100000);
   tool.option("--max-iterations", opt.max_iterations, "Iterations of the fit", 1, 10000);
@@ -84,12 +91,12 @@ int main(int argc, char** argv) {
     if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
     const fs::path out = tool.standard().output;
     io::check_output(out, tool.standard().overwrite, {patterns_path, homography_path});
-    const acquire::PatternSet set =
-        acquire::pattern_set_from_json(io::read_manifest(patterns_path, "patterns"), patterns_path.string());
+    const acquire::PatternSet set = acquire::pattern_set_from_json(
+        io::read_manifest(patterns_path, "patterns"), patterns_path.string());
     const geometry::Calibration cal = geometry::read_calibration(homography_path);
     if (cal.projector != set.projector)
-      throw Error("the homography is for a " + to_string(cal.projector) + " projector, the patterns for " +
-                      to_string(set.projector),
+      throw Error("the homography is for a " + to_string(cal.projector) +
+                      " projector, the patterns for " + to_string(set.projector),
                   "fit the homography with this pattern set");
     const auto files = captures(set, args, images_dir);
 
@@ -99,8 +106,9 @@ int main(int argc, char** argv) {
     std::vector<geometry::DotCapture> dots;
     for (const auto& [id, file] : files) {
       if (!fs::exists(file))
-        throw Error("the capture of " + quote(id) + ", " + quote(file.string()) + ", does not exist",
-                    "merge it with hdr-merge first, or pass ID=FILE for the captures you have");
+        throw Error(
+            "the capture of " + quote(id) + ", " + quote(file.string()) + ", does not exist",
+            "merge it with hdr-merge first, or pass ID=FILE for the captures you have");
       const exr::Image img = exr::read(file);
       if (img.channels != 1)
         throw Error(quote(file.string()) + " has " + std::to_string(img.channels) +
@@ -135,15 +143,17 @@ int main(int argc, char** argv) {
                  {"camera_px_per_projector_px", fit.scale},
                  {"width_centre_px", fit.width_centre_px},
                  {"width_corner_px", fit.width_corner_px}};
-    m.timing()["seconds"] = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    m.timing()["seconds"] =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     m.write(out);
     char line[240];
-    std::snprintf(line, sizeof line,
-                  "%s: core sigma %.3f px (x%.2f in the corners), halo %.3f at %.2f px, defocus %.3f "
-                  "projector px; width %.3f / %.3f px; residual %.4f (noise %.4f), %d dots",
-                  out.string().c_str(), fit.psf.sigma_px, 1 + fit.psf.growth, fit.psf.halo_weight,
-                  fit.psf.halo_sigma_px, fit.defocus_px, fit.width_centre_px, fit.width_corner_px, fit.residual,
-                  fit.noise_floor, fit.dots);
+    std::snprintf(
+        line, sizeof line,
+        "%s: core sigma %.3f px (x%.2f in the corners), halo %.3f at %.2f px, defocus %.3f "
+        "projector px; width %.3f / %.3f px; residual %.4f (noise %.4f), %d dots",
+        out.string().c_str(), fit.psf.sigma_px, 1 + fit.psf.growth, fit.psf.halo_weight,
+        fit.psf.halo_sigma_px, fit.defocus_px, fit.width_centre_px, fit.width_corner_px,
+        fit.residual, fit.noise_floor, fit.dots);
     tool.note(line);
   });
 }
