@@ -40,7 +40,7 @@ extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixe
 $(call keep-params,extract)
 
 .PHONY: responses
-responses: $(OUT)/responses.h5
+responses: $(OUT)/responses.h5 $(if $(TRUTH),$(OUT)/calib/camera-error.json)
 
 BLACK_RAW := $(foreach n,$(shell seq 1 $(BLACK_CAPTURES)),$(OUT)/raw/black-$(n).h5)
 GRID_RAW := $(foreach p,$(GRID_IDS),$(OUT)/raw/$(p).h5)

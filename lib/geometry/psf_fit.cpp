@@ -22,15 +22,17 @@ constexpr int kCells = 3;              // cells per camera pixel and axis, as ca
 // Cells beyond a pixel's edge its response can reach: 2 sigma of the widest Gaussian.
 constexpr int kMargin = 6;  // pixels, >= kPsfCutSigmas * max(kMaxHaloSigma, kMaxCoreSigma)
 
-// The parameters the fit moves, in this order.
-enum { kSigma, kGrowth, kHaloWeight, kHaloSigma, kDefocus, kParams };
+// The parameters the fit moves, in this order. The halo's is its excess over the core's
+// widest sigma, so that the halo stays the wider of the two (camera/psf.h).
+enum { kSigma, kGrowth, kHaloWeight, kHaloExcess, kDefocus, kParams };
 
 camera::Psf psf_of(const double* p) {
   camera::Psf psf;
   psf.sigma_px = std::max(0.0, p[kSigma]);
   psf.growth = p[kGrowth];
   psf.halo_weight = std::clamp(p[kHaloWeight], 0.0, 0.5);
-  psf.halo_sigma_px = std::max(0.0, p[kHaloSigma]);
+  const double core = std::max(psf.sigma_at(0), psf.sigma_at(1));
+  psf.halo_sigma_px = std::min(kMaxHaloSigma, core + std::max(0.05, p[kHaloExcess]));
   return psf;
 }
 
@@ -346,8 +348,7 @@ PsfFit fit_psf(const std::vector<DotCapture>& captures, const camera::Mapping& m
                 "this mapping");
 
   // Start from a sharp core and a faint halo (so the halo's sigma has a gradient).
-  double x[kParams] = {0.6, 0.0, opt.fit_halo ? 0.05 : 0.0, opt.fit_halo ? 1.5 : 0.0,
-                       opt.fit_defocus ? 0.2 : 0.0};
+  double x[kParams] = {0.6, 0.0, opt.fit_halo ? 0.05 : 0.0, 0.9, opt.fit_defocus ? 0.2 : 0.0};
   const std::array<bool, kParams> free{true, opt.fit_growth, opt.fit_halo, opt.fit_halo,
                                        opt.fit_defocus};
   const double fixed[kParams] = {x[0], x[1], x[2], x[3], x[4]};
@@ -365,8 +366,8 @@ PsfFit fit_psf(const std::vector<DotCapture>& captures, const camera::Mapping& m
   problem.SetParameterUpperBound(x, kGrowth, 2.0);
   problem.SetParameterLowerBound(x, kHaloWeight, 0.0);
   problem.SetParameterUpperBound(x, kHaloWeight, 0.45);
-  problem.SetParameterLowerBound(x, kHaloSigma, 0.3);
-  problem.SetParameterUpperBound(x, kHaloSigma, kMaxHaloSigma);
+  problem.SetParameterLowerBound(x, kHaloExcess, 0.1);
+  problem.SetParameterUpperBound(x, kHaloExcess, kMaxHaloSigma);
   problem.SetParameterLowerBound(x, kDefocus, 0.0);
   problem.SetParameterUpperBound(x, kDefocus, kMaxDefocus);
   std::vector<int> constant;

@@ -96,7 +96,8 @@ PY
 }
 
 @test "after a recalibration only the blur, its check and extract-responses run; a parameter re-runs its steps only" {
-  shift_homography out/calib/homography.json 0.4 -0.3
+  # (a small change: psf-fit refuses a mapping that misses the dots, as a 0.4 px shift does)
+  shift_homography out/calib/homography.json 0.05 -0.04
   run make -n "${recipe[@]}"
   assert_success
   [[ $(grep -c "bin/" <<< "$output") == 3 ]] || false

@@ -86,7 +86,9 @@ extract() {
   fixture
   run extract --white cover/white.exr --reference 0.8 --truth truth.h5 -o r.h5
   assert_success
-  assert_output --regexp "^extract-responses: r.h5: 15x15 responses \(K=5\), 225 measured; relative error vs truth: median 0\.[0-9]+"
+  assert_line --regexp "^extract-responses: r.h5: 15x15 responses \(K=5\), 225 measured; relative error vs truth: median 0\.[0-9]+"
+  # small.json samples the projector at 1.21 camera pixels per projector pixel: say so.
+  assert_line --regexp "^extract-responses: warning: the camera sees 1\.2[0-9] camera pixels per projector pixel"
   validate r.h5.json
   run sss-info -q --expect responses --require /responses:float32:15,15,5,5,3 \
     --require /valid:uint8:15,15 --require /energy:float32:15,15,3 --verify r.h5

@@ -145,10 +145,8 @@ int main(int argc, char** argv) {
       opt.defocus_px = model.defocus_px;
     } else if (psf_sigma >= 0) {
       opt.psf = camera::Psf{psf_sigma, 0, 0, 0};
-    } else if (method == "invert") {
-      tool.note("note: no --psf given; the inversion models the pixel box alone (run psf-fit on the dot "
-                  "captures for the system's blur)");
     }
+    const bool blur_unknown = psf_path.empty() && psf_sigma < 0 && method == "invert";
     if (opt.kernel_size == 0) opt.kernel_size = default_kernel(set.spacing);
     opt.invert = method == "invert";
     if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
@@ -164,6 +162,9 @@ int main(int argc, char** argv) {
                   " records no source_cfa; the inversion fits every pixel to every channel (pass --cfa)");
     }
 
+    if (blur_unknown)
+      tool.note("note: no --psf given; the inversion models the pixel box alone (run psf-fit on the dot "
+                "captures for the system's blur)");
     // What the calibration says about the rig's sampling (docs/extract.md's study): below about
     // 2 camera pixels per projector pixel red and blue are sampled less than once per unknown.
     const double density = cal.density({set.roi.x + set.roi.w / 2.0, set.roi.y + set.roi.h / 2.0});
