@@ -5,18 +5,14 @@
 #include <cstdio>
 #include <thread>
 
+#include "util/format.h"
+
 namespace tl::acquire {
 namespace {
 
 // How far (in periods) an exposure may sit from a whole multiple: 33 us at 30 Hz, far below
 // what any camera resolves, while catching 0.05 s (1.5 periods) or a typo.
 constexpr double kPeriodTolerance = 1e-3;
-
-std::string num(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 // Periods (whole) of `seconds`, or -1 when it is not a whole multiple.
 long whole_periods(double seconds, double hz) {
@@ -51,7 +47,7 @@ double effective_hz(const BracketOptions& opt, double projector_hz) {
   const double hz = opt.refresh_hz > 0 ? opt.refresh_hz : projector_hz;
   if (!(hz > 0) || !std::isfinite(hz))
     throw UsageError(
-        "no refresh rate to time exposures by (projector reports " + num(projector_hz) + " Hz)",
+        "no refresh rate to time exposures by (projector reports " + format_number(projector_hz) + " Hz)",
         "give the projector's refresh rate");
   return hz;
 }
@@ -65,21 +61,21 @@ bool BracketOptions::IsValid(std::string* error) const {
   };
   if (refresh_hz < 0 || !std::isfinite(refresh_hz))
     return fail("the refresh rate must be positive (or 0 for the projector's), got " +
-                num(refresh_hz));
+                format_number(refresh_hz));
   if (shortest_s < 0 || !std::isfinite(shortest_s))
-    return fail("the shortest exposure must not be negative, got " + num(shortest_s));
+    return fail("the shortest exposure must not be negative, got " + format_number(shortest_s));
   if (!(longest_s > 0) || !std::isfinite(longest_s))
-    return fail("the longest exposure must be positive, got " + num(longest_s));
+    return fail("the longest exposure must be positive, got " + format_number(longest_s));
   if (shortest_s > longest_s)
-    return fail("the shortest exposure " + num(shortest_s) + " s is longer than the longest " +
-                num(longest_s) + " s");
+    return fail("the shortest exposure " + format_number(shortest_s) + " s is longer than the longest " +
+                format_number(longest_s) + " s");
   if (count < 0 || count > 64)
     return fail("the exposure count must be between 0 (doubling) and 64, got " +
                 std::to_string(count));
   for (double e : exposures_s)
-    if (!(e > 0) || !std::isfinite(e)) return fail("exposures must be positive, got " + num(e));
+    if (!(e > 0) || !std::isfinite(e)) return fail("exposures must be positive, got " + format_number(e));
   if (!(settle_s >= 0) || !std::isfinite(settle_s))
-    return fail("the settle time must not be negative, got " + num(settle_s));
+    return fail("the settle time must not be negative, got " + format_number(settle_s));
   if (max_retries < 0 || max_retries > 1000)
     return fail("retries must be between 0 and 1000, got " + std::to_string(max_retries));
   if (!(exposure_tolerance >= 0) || !std::isfinite(exposure_tolerance))
@@ -90,16 +86,16 @@ bool BracketOptions::IsValid(std::string* error) const {
 std::vector<double> plan_exposures(const BracketOptions& opt, double refresh_hz) {
   if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
   const double hz = effective_hz(opt, refresh_hz);
-  const std::string period = "the projector period 1/" + num(hz) + " s";
+  const std::string period = "the projector period 1/" + format_number(hz) + " s";
   std::vector<double> out;
   if (!opt.exposures_s.empty()) {
     for (double e : opt.exposures_s) {
       const long p = whole_periods(e, hz);
       if (p < 0) {
         const long lo = std::max(1L, long(std::floor(e * hz))), hi = lo + 1;
-        throw UsageError("exposure " + num(e) + " s is not a whole multiple of " + period + " (" +
-                             num(e * hz) + " periods)",
-                         "use " + num(lo / hz) + " s or " + num(hi / hz) + " s (" +
+        throw UsageError("exposure " + format_number(e) + " s is not a whole multiple of " + period + " (" +
+                             format_number(e * hz) + " periods)",
+                         "use " + format_number(lo / hz) + " s or " + format_number(hi / hz) + " s (" +
                              std::to_string(lo) + " or " + std::to_string(hi) + " periods)");
       }
       out.push_back(p / hz);
@@ -109,8 +105,8 @@ std::vector<double> plan_exposures(const BracketOptions& opt, double refresh_hz)
   const long shortest = std::max(1L, long(std::ceil(opt.shortest_s * hz - kPeriodTolerance)));
   const long longest = long(std::floor(opt.longest_s * hz + kPeriodTolerance));
   if (longest < shortest)
-    throw UsageError("no whole multiple of " + period + " lies between " + num(opt.shortest_s) +
-                         " s and " + num(opt.longest_s) + " s",
+    throw UsageError("no whole multiple of " + period + " lies between " + format_number(opt.shortest_s) +
+                         " s and " + format_number(opt.longest_s) + " s",
                      "widen the exposure range to at least one period");
   const std::vector<long> periods =
       opt.count == 0 ? doubling(shortest, longest) : log_spaced(shortest, longest, opt.count);
@@ -127,8 +123,8 @@ RawBracket capture_bracket(Camera& camera, Projector& projector, const cv::Mat& 
     // Multiples of the bracket's period must also be multiples of the projector's.
     const double ratio = projector_hz / opt.refresh_hz;
     if (std::abs(ratio - std::round(ratio)) > kPeriodTolerance || std::round(ratio) < 1)
-      throw UsageError("exposures timed by " + num(opt.refresh_hz) +
-                           " Hz are not whole multiples of the projector's " + num(projector_hz) +
+      throw UsageError("exposures timed by " + format_number(opt.refresh_hz) +
+                           " Hz are not whole multiples of the projector's " + format_number(projector_hz) +
                            " Hz period",
                        "use the projector's refresh rate or an integer fraction of it");
   }
@@ -148,8 +144,8 @@ RawBracket capture_bracket(Camera& camera, Projector& projector, const cv::Mat& 
     camera.set_exposure(want);
     const double got = camera.exposure();
     if (!(std::abs(got - want) <= opt.exposure_tolerance * want))
-      throw Error("camera " + b.camera_model + " uses exposure " + num(got) + " s when asked for " +
-                      num(want) + " s",
+      throw Error("camera " + b.camera_model + " uses exposure " + format_number(got) + " s when asked for " +
+                      format_number(want) + " s",
                   "keep the bracket inside the camera's exposure range");
     for (int incomplete = 0;;) {
       try {
@@ -157,13 +153,13 @@ RawBracket capture_bracket(Camera& camera, Projector& projector, const cv::Mat& 
         break;
       } catch (const IncompleteFrame& e) {
         if (++incomplete > opt.max_retries)
-          throw Error("frame at exposure " + num(want) + " s arrived incomplete " +
+          throw Error("frame at exposure " + format_number(want) + " s arrived incomplete " +
                           std::to_string(incomplete) + " times (last: " + e.what() + ")",
                       "check the network/cable or raise --retries");
         ++b.retries;
       }
     }
-    report(progress, double(i + 1) / exposures.size(), "exposure " + num(want) + " s");
+    report(progress, double(i + 1) / exposures.size(), "exposure " + format_number(want) + " s");
   }
   if (std::string why; !b.IsValid(&why))
     throw Error("camera " + b.camera_model + " delivered an unusable bracket: " + why,

@@ -345,4 +345,26 @@ PatternWriteStats write_pattern_images(const PatternSet& set, const std::filesys
   return stats;
 }
 
+std::map<std::string, std::filesystem::path> dot_captures(const PatternSet& set,
+                                                          const std::vector<std::string>& id_files,
+                                                          const std::filesystem::path& dir,
+                                                          const std::string& example) {
+  std::map<std::string, std::filesystem::path> out;
+  for (const auto& a : id_files) {
+    const auto eq = a.find('=');
+    if (eq == std::string::npos || eq == 0 || eq + 1 == a.size())
+      throw UsageError("capture " + quote(a) + " is not ID=FILE", "e.g. " + example);
+    const std::string id = a.substr(0, eq);
+    if (set.find(id).kind != PatternKind::kDots)
+      throw UsageError("pattern " + quote(id) + " is not a dots pattern", "pass dots-* captures only");
+    if (!out.emplace(id, a.substr(eq + 1)).second)
+      throw UsageError("pattern " + quote(id) + " is given twice", "pass each capture once");
+  }
+  if (!dir.empty())
+    for (const auto& p : set.patterns)
+      if (p.kind == PatternKind::kDots && !out.count(p.id)) out.emplace(p.id, dir / (p.id + ".exr"));
+  if (out.empty()) throw UsageError("no dot captures given", "pass --images DIR or ID=FILE arguments");
+  return out;
+}
+
 }  // namespace tl::acquire

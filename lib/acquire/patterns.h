@@ -14,6 +14,8 @@
 
 #include <array>
 #include <cstdint>
+#include <filesystem>
+#include <map>
 #include <opencv2/core.hpp>
 #include <string>
 #include <vector>
@@ -81,6 +83,16 @@ cv::Mat render_pattern(const PatternSet& set, const Pattern& p);
 // "patterns"), and back (throws tl::Error naming `source` when a field is missing or wrong).
 void to_json(const PatternSet& set, io::Json& out);
 PatternSet pattern_set_from_json(const io::Json& doc, const std::string& source);
+
+// The captures of the dots patterns a calibration step reads: `id_files` ("ID=FILE", taken
+// first) and, with `dir`, DIR/<id>.exr for every other dots pattern of the set. Existence is
+// not checked. Throws tl::UsageError for a malformed ID=FILE (`example`, e.g.
+// "dots-0=rgb/dots-0.exr", shows the form), one naming a pattern that is not a dots pattern
+// or given twice, and when no capture is named at all; tl::Error for an unknown pattern.
+std::map<std::string, std::filesystem::path> dot_captures(const PatternSet& set,
+                                                          const std::vector<std::string>& id_files,
+                                                          const std::filesystem::path& dir,
+                                                          const std::string& example);
 
 struct PatternWriteStats {
   int written = 0;    // files replaced or new

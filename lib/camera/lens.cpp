@@ -2,21 +2,13 @@
 
 #include <cmath>
 
+#include "util/format.h"
+
 namespace tl::camera {
-
-namespace {
-
-std::string num(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%g", v);
-  return b;
-}
-
-}  // namespace
 
 bool Distortion::IsValid(std::string* error) const {
   auto fail = [&](const char* name, double v, const char* range) {
-    if (error) *error = std::string(name) + " is " + num(v) + "; it must be " + range;
+    if (error) *error = std::string(name) + " is " + format_number(v) + "; it must be " + range;
     return false;
   };
   if (!(std::isfinite(k1) && std::fabs(k1) <= 1)) return fail("k1", k1, "in [-1, 1]");

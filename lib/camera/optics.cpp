@@ -169,24 +169,10 @@ struct Band {
   std::vector<float> weight;
 };
 
-}  // namespace
-
-namespace {
-
-// The pixel response of one Gaussian integrated over each cell of a window of n cells (m per
-// pixel, starting `margin` pixels before the pixel), normalised to sum to 1 (it does up to
-// rounding; dividing makes a flat field exactly flat).
+// window_taps in the weights' precision.
 std::vector<float> cell_taps(double sigma, int margin, int m) {
-  const int n = (2 * margin + 1) * m;
-  std::vector<double> t(static_cast<std::size_t>(n));
-  double sum = 0;
-  for (int k = 0; k < n; ++k) {
-    const double a = -0.5 - margin + double(k) / m;
-    sum += t[std::size_t(k)] = pixel_response_integral(a, a + 1.0 / m, sigma);
-  }
-  std::vector<float> taps(static_cast<std::size_t>(n));
-  for (int k = 0; k < n; ++k) taps[std::size_t(k)] = static_cast<float>(t[std::size_t(k)] / sum);
-  return taps;
+  const std::vector<double> t = window_taps(sigma, margin, m);
+  return std::vector<float>(t.begin(), t.end());
 }
 
 }  // namespace
@@ -200,7 +186,8 @@ CameraOptics::CameraOptics(const Mapping& mapping, const Psf& psf, double defocu
   std::string why;
   if (!psf.IsValid(&why)) throw Error(why);
   if (!(defocus_px >= 0) || defocus_px > 5)
-    throw Error("the projector defocus must be in [0, 5] projector pixels, got " + std::to_string(defocus_px));
+    throw Error("the projector defocus must be in [0, 5] projector pixels, got " +
+                std::to_string(defocus_px));
   // Three cells per pixel keep the aliasing bias of a one-pixel spot's centroid near 0.02 px
   // (two: 0.035, one: 0.08); without blur one cell is already exact box integration.
   const double reach = psf.reach_sigma();
@@ -214,8 +201,10 @@ CameraOptics::CameraOptics(const Mapping& mapping, const Psf& psf, double defocu
   const bool varying = psf.growth != 0 && psf.sigma_px > 0;
   const std::vector<float> core = cell_taps(psf.sigma_px, margin, m);
   const bool halo = psf.halo_weight > 0;
-  const std::vector<float> halo_taps = halo ? cell_taps(psf.halo_sigma_px, margin, m) : std::vector<float>();
-  const float w_core = static_cast<float>(1 - psf.halo_weight), w_halo = static_cast<float>(psf.halo_weight);
+  const std::vector<float> halo_taps =
+      halo ? cell_taps(psf.halo_sigma_px, margin, m) : std::vector<float>();
+  const float w_core = static_cast<float>(1 - psf.halo_weight),
+              w_halo = static_cast<float>(psf.halo_weight);
   const std::vector<double> defocus = defocus_taps(defocus_px);
   const int dr = int(defocus.size() / 2);
 
@@ -224,7 +213,8 @@ CameraOptics::CameraOptics(const Mapping& mapping, const Psf& psf, double defocu
   grid.x0 = grid.y0 = -0.5 - margin;
   grid.step = 1.0 / m;
   const std::size_t gw = grid.size.w;
-  const double scale = std::sqrt(std::max(1e-12, mapping.density({projector.w / 2.0, projector.h / 2.0})));
+  const double scale =
+      std::sqrt(std::max(1e-12, mapping.density({projector.w / 2.0, projector.h / 2.0})));
 
   // Bands of camera rows, each with the cell rows its windows need (recomputing the few
   // rows bands share costs less than keeping every cell of the camera). Each camera pixel
@@ -238,7 +228,7 @@ CameraOptics::CameraOptics(const Mapping& mapping, const Psf& psf, double defocu
 #pragma omp parallel
   {
     CellRows cells;
-    std::vector<float> scratch, spread, window(std::size_t(n) * n);
+    std::vector<float> scratch, rows, spread, window(std::size_t(n) * n);
     std::vector<float> local;
 #pragma omp for schedule(dynamic)
     for (int b = 0; b < bands; ++b) {
@@ -248,7 +238,8 @@ CameraOptics::CameraOptics(const Mapping& mapping, const Psf& psf, double defocu
       out.count.assign(std::size_t(y1 - y0) * camera.w, 0);
       // About (window in projector pixels + 1)^2 weights per pixel; growing costs copies.
       const double across = (2 * margin + 1) / scale + 2 * dr;
-      out.index.reserve(std::size_t(out.count.size() * std::min(256.0, (across + 1.5) * (across + 1.5))));
+      out.index.reserve(
+          std::size_t(out.count.size() * std::min(256.0, (across + 1.5) * (across + 1.5))));
       out.weight.reserve(out.index.capacity());
       for (int y = y0; y < y1; ++y)
         for (int x = 0; x < camera.w; ++x) {
@@ -262,7 +253,8 @@ CameraOptics::CameraOptics(const Mapping& mapping, const Psf& psf, double defocu
           for (int ky = 0; ky < n; ++ky)
             for (int kx = 0; kx < n; ++kx) {
               float w = (*tc)[std::size_t(kx)] * (*tc)[std::size_t(ky)];
-              if (halo) w = w_core * w + w_halo * halo_taps[std::size_t(kx)] * halo_taps[std::size_t(ky)];
+              if (halo)
+                w = w_core * w + w_halo * halo_taps[std::size_t(kx)] * halo_taps[std::size_t(ky)];
               window[std::size_t(ky) * n + kx] = w;
             }
           // Cell c of the window row ky, column kx: (y * m + ky - v0) * gw + x * m + kx.
@@ -300,16 +292,18 @@ CameraOptics::CameraOptics(const Mapping& mapping, const Psf& psf, double defocu
             // q's neighbours: the weights spread by the defocus kernel (symmetric), kept
             // inside the projector.
             const int sx0 = std::max(0, bx0 - dr), sy0 = std::max(0, by0 - dr);
-            const int sx1 = std::min(projector.w - 1, bx1 + dr), sy1 = std::min(projector.h - 1, by1 + dr);
+            const int sx1 = std::min(projector.w - 1, bx1 + dr),
+                      sy1 = std::min(projector.h - 1, by1 + dr);
             const int sw = sx1 - sx0 + 1, sh = sy1 - sy0 + 1;
-            std::vector<float> rows(std::size_t(sw) * bh, 0.0f);
+            rows.assign(std::size_t(sw) * bh, 0.0f);
             for (int j = 0; j < bh; ++j)
               for (int i = 0; i < bw; ++i) {
                 const float v = scratch[std::size_t(j) * bw + i];
                 if (v == 0) continue;
                 for (int d = -dr; d <= dr; ++d) {
                   const int q = bx0 + i + d - sx0;
-                  if (q >= 0 && q < sw) rows[std::size_t(j) * sw + q] += v * float(defocus[std::size_t(d + dr)]);
+                  if (q >= 0 && q < sw)
+                    rows[std::size_t(j) * sw + q] += v * float(defocus[std::size_t(d + dr)]);
                 }
               }
             spread.assign(std::size_t(sw) * sh, 0.0f);
@@ -318,7 +312,8 @@ CameraOptics::CameraOptics(const Mapping& mapping, const Psf& psf, double defocu
                 const int q = by0 + j + d - sy0;
                 if (q < 0 || q >= sh) continue;
                 const float t = float(defocus[std::size_t(d + dr)]);
-                for (int i = 0; i < sw; ++i) spread[std::size_t(q) * sw + i] += t * rows[std::size_t(j) * sw + i];
+                for (int i = 0; i < sw; ++i)
+                  spread[std::size_t(q) * sw + i] += t * rows[std::size_t(j) * sw + i];
               }
             scratch.swap(spread);
             bx0 = sx0, by0 = sy0, bw = sw, bh = sh;
@@ -337,8 +332,9 @@ CameraOptics::CameraOptics(const Mapping& mapping, const Psf& psf, double defocu
   std::size_t total = 0;
   for (const Band& b : band) total += b.index.size();
   if (total >= UINT32_MAX)
-    throw Error("the camera model would need " + std::to_string(total) + " weights (more than 2^32)",
-                "lower the camera resolution or the blur");
+    throw Error(
+        "the camera model would need " + std::to_string(total) + " weights (more than 2^32)",
+        "lower the camera resolution or the blur");
   start_.reserve(std::size_t(camera.w) * camera.h + 1);
   index_.reserve(total);
   weight_.reserve(total);

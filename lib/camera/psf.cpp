@@ -4,6 +4,8 @@
 #include <cmath>
 #include <opencv2/imgproc.hpp>
 
+#include "util/format.h"
+
 namespace tl::camera {
 
 namespace {
@@ -15,12 +17,6 @@ double phi(double z) {
 }
 double cdf(double z) {
   return 0.5 * std::erfc(-z / std::sqrt(2.0));
-}
-
-std::string num(double v) {
-  char b[32];
-  std::snprintf(b, sizeof b, "%g", v);
-  return b;
 }
 
 }  // namespace
@@ -35,16 +31,20 @@ bool Psf::IsValid(std::string* error) const {
     return false;
   };
   if (!(std::isfinite(sigma_px) && sigma_px >= 0 && sigma_px <= 5))
-    return fail("the PSF core sigma is " + num(sigma_px) + "; it must be in [0, 5] pixels");
+    return fail("the PSF core sigma is " + format_number(sigma_px) +
+                "; it must be in [0, 5] pixels");
   if (!(std::isfinite(growth) && growth >= -0.5 && growth <= 2))
-    return fail("the PSF growth is " + num(growth) + "; it must be in [-0.5, 2]");
+    return fail("the PSF growth is " + format_number(growth) + "; it must be in [-0.5, 2]");
   if (!(std::isfinite(halo_weight) && halo_weight >= 0 && halo_weight <= 0.5))
-    return fail("the PSF halo weight is " + num(halo_weight) + "; it must be in [0, 0.5]");
+    return fail("the PSF halo weight is " + format_number(halo_weight) +
+                "; it must be in [0, 0.5]");
   if (!(std::isfinite(halo_sigma_px) && halo_sigma_px >= 0 && halo_sigma_px <= 8))
-    return fail("the PSF halo sigma is " + num(halo_sigma_px) + "; it must be in [0, 8] pixels");
+    return fail("the PSF halo sigma is " + format_number(halo_sigma_px) +
+                "; it must be in [0, 8] pixels");
   if (halo_weight > 0 && !(halo_sigma_px > sigma_at(0) && halo_sigma_px > sigma_at(1)))
-    return fail("the PSF halo (sigma " + num(halo_sigma_px) + " px) must be wider than the core (" +
-                num(std::max(sigma_at(0), sigma_at(1))) + " px)");
+    return fail("the PSF halo (sigma " + format_number(halo_sigma_px) +
+                " px) must be wider than the core (" +
+                format_number(std::max(sigma_at(0), sigma_at(1))) + " px)");
   return true;
 }
 
@@ -67,6 +67,18 @@ double pixel_response_integral(double a, double b, double sigma) {
   return sigma * (anti(b) - anti(a));
 }
 
+std::vector<double> window_taps(double sigma, int margin, int cells) {
+  const int n = (2 * margin + 1) * cells;
+  std::vector<double> t(static_cast<std::size_t>(n));
+  double sum = 0;
+  for (int k = 0; k < n; ++k) {
+    const double a = -0.5 - margin + double(k) / cells;
+    sum += t[std::size_t(k)] = pixel_response_integral(a, a + 1.0 / cells, sigma);
+  }
+  for (double& v : t) v /= sum;
+  return t;
+}
+
 double cut_variance(double sigma) {
   constexpr double T = kPsfCutSigmas;
   return sigma * sigma * (1 - 2 * T * phi(T) / (cdf(T) - cdf(-T)));
@@ -83,9 +95,9 @@ double system_width(const Psf& psf, double defocus_px, double scale, double r) {
   return std::sqrt(camera * camera + projector * projector);
 }
 
-double frame_radius(Size camera, double x, double y) {
-  const double cx = (camera.w - 1) / 2.0, cy = (camera.h - 1) / 2.0;
-  const double half_diagonal = std::hypot(camera.w, camera.h) / 2;
+double frame_radius(Size size, double x, double y) {
+  const double cx = (size.w - 1) / 2.0, cy = (size.h - 1) / 2.0;
+  const double half_diagonal = std::max(1e-9, std::hypot(size.w / 2.0, size.h / 2.0));
   return std::hypot(x - cx, y - cy) / half_diagonal;
 }
 
@@ -101,12 +113,11 @@ std::vector<double> defocus_taps(double sigma) {
 }
 
 cv::Mat apply_defocus(const cv::Mat& light, double sigma) {
-  if (!(sigma > 0)) return light.clone();
+  if (!(sigma > 0)) return light;
   const std::vector<double> t = defocus_taps(sigma);
-  cv::Mat kernel(int(t.size()), 1, CV_32F);
-  for (std::size_t i = 0; i < t.size(); ++i) kernel.at<float>(int(i)) = float(t[i]);
+  const cv::Mat kernel(int(t.size()), 1, CV_64F, const_cast<double*>(t.data()));
   cv::Mat out;
-  cv::sepFilter2D(light, out, CV_32F, kernel, kernel, cv::Point(-1, -1), 0, cv::BORDER_CONSTANT);
+  cv::sepFilter2D(light, out, -1, kernel, kernel, cv::Point(-1, -1), 0, cv::BORDER_CONSTANT);
   return out;
 }
 

@@ -49,6 +49,12 @@ struct Psf {
 // box (x) G_sigma, G cut at kPsfCutSigmas. sigma = 0 gives the plain box.
 double pixel_response_integral(double a, double b, double sigma);
 
+// The pixel response box (x) G_sigma integrated over each cell of a pixel's window along one
+// axis: `cells` cells per pixel, the window spanning the pixel and `margin` pixels on either
+// side ((2 margin + 1) cells values, the first cell starting at -1/2 - margin). Normalised to
+// sum to 1 (it does up to rounding; dividing makes a flat field exactly flat).
+std::vector<double> window_taps(double sigma, int margin, int cells);
+
 // The variance (pixels^2) of a Gaussian of `sigma` cut at kPsfCutSigmas and renormalised.
 double cut_variance(double sigma);
 
@@ -61,16 +67,18 @@ double psf_width(const Psf& psf, double r);
 // projector pixel, linear): sqrt(psf_width^2 + d^2 scale^2), box excluded.
 double system_width(const Psf& psf, double defocus_px, double scale, double r);
 
-// Normalised radius of camera point (x, y): its distance from the image centre over the
-// half-diagonal.
-double frame_radius(Size camera, double x, double y);
+// Normalised radius of point (x, y) of an image of `size` (a camera's frame, a projector's):
+// its distance from the image centre over the half-diagonal, 1 in the corners. The PSF's
+// growth and the lenses' vignetting are laid over it.
+double frame_radius(Size size, double x, double y);
 
 // The projector's defocus on its own grid: taps[k], k = 0..2n, for offsets k - n; they sum
 // to 1. sigma 0 gives {1}.
 std::vector<double> defocus_taps(double sigma);
 
-// `light` (CV_32FC3, projector resolution) with each pixel's light spread by the defocus
-// (separable, zero beyond the projector's edge: that light lands off the scene).
+// `light` (a float image of any channel count on the projector's grid) with each pixel's light
+// spread by the defocus (separable, zero beyond the image's edge: that light lands off the
+// scene), in the same type; sigma 0 returns `light` itself, not a copy.
 cv::Mat apply_defocus(const cv::Mat& light, double sigma);
 
 }  // namespace tl::camera

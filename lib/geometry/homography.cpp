@@ -328,7 +328,6 @@ Refined refine(const std::vector<cv::Point2d>& src, const std::vector<cv::Point2
   out.iterations = int(summary.iterations.size());
   out.converged = summary.IsSolutionUsable() && summary.termination_type == ceres::CONVERGENCE;
   out.message = summary.message;
-  if (!summary.IsSolutionUsable()) out.converged = false;
   return out;
 }
 

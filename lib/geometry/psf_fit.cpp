@@ -37,27 +37,19 @@ camera::Psf psf_of(const double* p) {
 }
 
 // Taps of one Gaussian's pixel response over the window of (2 kMargin + 1) kCells cells
-// starting kMargin pixels before the pixel, normalised (camera/optics.h's cell_taps), and the
-// range [lo, hi) where they are not zero.
+// starting kMargin pixels before the pixel (camera/psf.h: window_taps, as camera/optics.h uses
+// them), and the range [lo, hi) where they are not zero.
 struct Taps {
   std::vector<double> t;
   int lo = 0, hi = 0;
 };
 
 Taps taps_of(double sigma) {
-  const int n = (2 * kMargin + 1) * kCells;
   Taps out;
-  out.t.assign(std::size_t(n), 0.0);
-  double sum = 0;
-  for (int k = 0; k < n; ++k) {
-    const double a = -0.5 - kMargin + double(k) / kCells;
-    sum += out.t[std::size_t(k)] = camera::pixel_response_integral(a, a + 1.0 / kCells, sigma);
-  }
-  out.lo = n, out.hi = 0;
-  for (int k = 0; k < n; ++k) {
-    out.t[std::size_t(k)] /= sum;
+  out.t = camera::window_taps(sigma, kMargin, kCells);
+  out.lo = int(out.t.size()), out.hi = 0;
+  for (int k = 0; k < int(out.t.size()); ++k)
     if (out.t[std::size_t(k)] != 0) out.lo = std::min(out.lo, k), out.hi = k + 1;
-  }
   return out;
 }
 
@@ -67,7 +59,7 @@ struct Patch {
   Rect cam;                          // camera pixels
   int cells_w = 0, cells_h = 0;      // its cell grid, kMargin pixels beyond each side
   Rect proj;                         // projector pixels whose light can reach it
-  std::vector<double> light;         // the pattern over proj, 0..1
+  cv::Mat light;                     // the pattern over proj, 0..1, CV_64FC1
   std::vector<std::uint32_t> start;  // cell c owns [start[c], start[c + 1])
   std::vector<std::uint32_t> index;  // into proj, row-major
   std::vector<float> share;
@@ -101,13 +93,11 @@ Patch make_patch(const cv::Mat& pattern, double white_level, const camera::Mappi
     x1 = std::min(mapping.projector.w - 1, x1 + d), y1 = std::min(mapping.projector.h - 1, y1 + d);
     p.proj = {x0, y0, x1 - x0 + 1, y1 - y0 + 1};
   }
-  p.light.resize(std::size_t(p.proj.w) * p.proj.h);
-  cv::Mat values;
-  pattern.convertTo(values, CV_64F, 1.0 / white_level);
-  for (int y = 0; y < p.proj.h; ++y)
-    for (int x = 0; x < p.proj.w; ++x)
-      p.light[std::size_t(y) * p.proj.w + x] =
-          x1 < 0 ? 0.0 : values.at<double>(p.proj.y + y, p.proj.x + x);
+  if (x1 < 0)
+    p.light = cv::Mat::zeros(1, 1, CV_64FC1);
+  else
+    pattern(cv::Rect(p.proj.x, p.proj.y, p.proj.w, p.proj.h))
+        .convertTo(p.light, CV_64F, 1.0 / white_level);
   p.start = f.start;
   p.index.resize(f.xy.size());
   for (std::size_t e = 0; e < f.xy.size(); ++e)
@@ -121,29 +111,10 @@ Patch make_patch(const cv::Mat& pattern, double white_level, const camera::Mappi
 
 // The patch's image under (psf, defocus), cam.w * cam.h values into `out`.
 void render(const Patch& p, const camera::Psf& psf, double defocus, std::vector<double>& out) {
-  // The projector's light spread by its defocus (zero beyond the projector).
-  std::vector<double> lit = p.light;
-  if (defocus > 0) {
-    const std::vector<double> t = camera::defocus_taps(defocus);
-    const int r = int(t.size() / 2), w = p.proj.w, h = p.proj.h;
-    std::vector<double> rows(lit.size(), 0.0);
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) {
-        double a = 0;
-        for (int d = -r; d <= r; ++d)
-          if (x + d >= 0 && x + d < w)
-            a += t[std::size_t(d + r)] * p.light[std::size_t(y) * w + x + d];
-        rows[std::size_t(y) * w + x] = a;
-      }
-    for (int y = 0; y < h; ++y)
-      for (int x = 0; x < w; ++x) {
-        double a = 0;
-        for (int d = -r; d <= r; ++d)
-          if (y + d >= 0 && y + d < h)
-            a += t[std::size_t(d + r)] * rows[std::size_t(y + d) * w + x];
-        lit[std::size_t(y) * w + x] = a;
-      }
-  }
+  // The projector's light spread by its defocus (the patch holds every pixel whose spread
+  // reaches the footprints; beyond the projector there is none).
+  const cv::Mat spread = camera::apply_defocus(p.light, defocus);
+  const double* lit = spread.ptr<double>();
   // The light on each cell.
   const std::size_t cells = std::size_t(p.cells_w) * p.cells_h;
   std::vector<double> cell(cells, 0.0);

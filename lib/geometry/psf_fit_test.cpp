@@ -37,6 +37,13 @@ acquire::PatternSet dot_patterns(const sim::RigOptions& rig) {
   return acquire::plan_patterns(opt);
 }
 
+std::vector<const acquire::Pattern*> dots_of(const acquire::PatternSet& set) {
+  std::vector<const acquire::Pattern*> out;
+  for (const auto& p : set.patterns)
+    if (p.kind == acquire::PatternKind::kDots) out.push_back(&p);
+  return out;
+}
+
 // The flat-fielded mosaic of one pattern on the cover, noise-free: the pattern's own light over
 // the white's, per pixel (what hdr-merge --black --flat gives up to a colour's scale).
 cv::Mat flat_fielded(sim::VirtualRig& rig, const acquire::PatternSet& set,
@@ -84,9 +91,8 @@ TEST(PsfFit, RecoversTheRealisticRigsBlurFromNoiseFreeDots) {
   const acquire::PatternSet set = dot_patterns(opt);
   sim::VirtualRig rig(opt, 1);
   std::vector<DotCapture> captures;
-  for (const auto& p : set.patterns)
-    if (p.kind == acquire::PatternKind::kDots)
-      captures.push_back({&p, flat_fielded(rig, set, p), opt.camera.cfa, p.id});
+  for (const acquire::Pattern* p : dots_of(set))
+    captures.push_back({p, flat_fielded(rig, set, *p), opt.camera.cfa, p->id});
   const PsfFit fit = fit_psf(captures, opt.mapping());
   const camera::Psf truth = opt.camera.psf();
   const double scale = std::sqrt(opt.mapping().density({52, 40}));
@@ -139,13 +145,12 @@ TEST(PsfFit, TheMappingWithTheLensBeatsAPinholeOnADistortedRig) {
   const acquire::PatternSet set = dot_patterns(opt);
   sim::VirtualRig rig(opt, 1);
   std::vector<PatternMatch> matches;
-  for (const auto& p : set.patterns)
-    if (p.kind == acquire::PatternKind::kDots) {
-      rig.show(acquire::render_pattern(set, p));
-      cv::Mat y;
-      cv::extractChannel(rig.camera_radiance(), y, 1);
-      matches.push_back(match_dots(p, y));
-    }
+  for (const acquire::Pattern* p : dots_of(set)) {
+    rig.show(acquire::render_pattern(set, *p));
+    cv::Mat y;
+    cv::extractChannel(rig.camera_radiance(), y, 1);
+    matches.push_back(match_dots(*p, y));
+  }
   const Rect roi{0, 0, 104, 80};
   FitOptions lens;
   const HomographyFit with =

@@ -196,24 +196,22 @@ std::string report_markdown(const io::Json& report) {
   s << "- mapping (homography + lens) vs the rig's truth: RMS " << num(a["homography_rms_px"], "%.4f")
     << " px, max " << num(a["homography_max_px"], "%.4f") << " px (fit residual RMS "
     << num(a["homography_fit_rms_px"], "%.4f") << " px)\n";
-  if (a.contains("camera_model")) {
-    const io::Json& cm = a["camera_model"];
-    if (cm["distortion"].is_object()) {
-      const io::Json& d = cm["distortion"];
-      s << "- lens distortion (estimated): k1 " << num(d["k1"], "%.4f") << ", k2 " << num(d["k2"], "%.4f")
-        << ", p1 " << num(d["p1"], "%.5f") << ", p2 " << num(d["p2"], "%.5f") << "\n";
-    }
-    if (cm["psf"].is_object()) {
-      const io::Json& p = cm["psf"];
-      s << "- system blur (estimated): core sigma " << num(p["sigma_px"], "%.3f") << " px (growth "
-        << num(p["growth"], "%.2f") << "), halo " << num(p["halo_weight"], "%.3f") << " at "
-        << num(p["halo_sigma_px"], "%.2f") << " px, projector defocus " << num(cm["defocus_px"], "%.3f")
-        << " px; RMS width " << num(cm["psf_width_centre_px"], "%.3f") << " px centre, "
-        << num(cm["psf_width_corner_px"], "%.3f") << " px corners; fit residual "
-        << num(cm["psf_fit_residual"], "%.4f") << " (noise " << num(cm["psf_noise_floor"], "%.4f") << ")\n";
-      s << "- system blur width vs the rig's truth: " << num(cm["psf_width_error_centre"], "%+.3f")
-        << " (centre), " << num(cm["psf_width_error_corner"], "%+.3f") << " (corners), relative\n";
-    }
+  const io::Json& cm = a.at("camera_model");
+  if (cm["distortion"].is_object()) {
+    const io::Json& d = cm["distortion"];
+    s << "- lens distortion (estimated): k1 " << num(d["k1"], "%.4f") << ", k2 " << num(d["k2"], "%.4f")
+      << ", p1 " << num(d["p1"], "%.5f") << ", p2 " << num(d["p2"], "%.5f") << "\n";
+  }
+  if (cm["psf"].is_object()) {
+    const io::Json& p = cm["psf"];
+    s << "- system blur (estimated): core sigma " << num(p["sigma_px"], "%.3f") << " px (growth "
+      << num(p["growth"], "%.2f") << "), halo " << num(p["halo_weight"], "%.3f") << " at "
+      << num(p["halo_sigma_px"], "%.2f") << " px, projector defocus " << num(cm["defocus_px"], "%.3f")
+      << " px; RMS width " << num(cm["psf_width_centre_px"], "%.3f") << " px centre, "
+      << num(cm["psf_width_corner_px"], "%.3f") << " px corners; fit residual "
+      << num(cm["psf_fit_residual"], "%.4f") << " (noise " << num(cm["psf_noise_floor"], "%.4f") << ")\n";
+    s << "- system blur width vs the rig's truth: " << num(cm["psf_width_error_centre"], "%+.3f")
+      << " (centre), " << num(cm["psf_width_error_corner"], "%+.3f") << " (corners), relative\n";
   }
   const io::Json& r = a["responses_vs_truth"];
   s << "- measured responses vs ground truth, per-response relative error: ";

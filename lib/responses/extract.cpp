@@ -586,8 +586,8 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
 }
 
 std::string sampling_expectation(double density) {
-  // docs/extract.md, "What a rig needs": marble, K = 15, the whole chain with the estimated
-  // camera model (density: camera pixels per projector pixel, area; median error).
+  // docs/extract.md, "What it reaches": marble, K = 15, the rig's blur given to the inversion
+  // (density: camera pixels per projector pixel, area; median error per response).
   struct Row {
     double density, median;
   };

@@ -156,7 +156,8 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
                                const Progress& progress = {});
 
 // The sampling below which the calibration warns (camera pixels per projector pixel, area):
-// there the inversion misses a 3% median error per response on the virtual rig's marble.
+// there red and blue have less than one sample per unknown, and the inversion missed a 3%
+// median error per response on the virtual rig's marble (docs/extract.md).
 constexpr double kCoarseSampling = 4.0;
 
 // What the sampling study of docs/extract.md measured nearest to `density` (camera pixels per

@@ -2,26 +2,11 @@
 
 #include <cmath>
 
+#include "geometry/homography.h"
+#include "geometry/psf_fit.h"
 #include "util/error.h"
 
 namespace tl::sim {
-
-namespace {
-
-io::Json matrix_json(const cv::Matx33d& m) {
-  io::Json rows = io::Json::array();
-  for (int r = 0; r < 3; ++r) rows.push_back({m(r, 0), m(r, 1), m(r, 2)});
-  return rows;
-}
-
-io::Json psf_json(const camera::Psf& p) {
-  return {{"sigma_px", p.sigma_px},
-          {"growth", p.growth},
-          {"halo_weight", p.halo_weight},
-          {"halo_sigma_px", p.halo_sigma_px}};
-}
-
-}  // namespace
 
 io::Json compare_camera(const RigOptions& rig, const camera::Mapping& mapping,
                         const std::optional<EstimatedBlur>& blur, Rect roi) {
@@ -36,12 +21,11 @@ io::Json compare_camera(const RigOptions& rig, const camera::Mapping& mapping,
                     to_string(rig.projector.resolution) + " projector",
                 "pass the sample's ROI");
   const camera::Mapping truth = rig.mapping();
-  const camera::Distortion& d = rig.camera.distortion;
   io::Json out;
-  out["truth"] = {{"homography", matrix_json(truth.h)},
-                  {"distortion", {{"k1", d.k1}, {"k2", d.k2}, {"p1", d.p1}, {"p2", d.p2}}},
-                  {"psf", psf_json(rig.camera.psf())},
-                  {"defocus_px", rig.projector.defocus_px}};
+  // The truth in the estimates' own fields (homography/2, psf/1), so they read side by side.
+  io::Json& t = out["truth"];
+  geometry::to_json(truth, t);
+  geometry::to_json(geometry::PsfModel{rig.camera.psf(), rig.projector.defocus_px}, t);
   const camera::MappingError e = camera::compare_mappings(mapping, truth, roi);
   out["mapping"] = {{"rms_px", e.rms_px},
                     {"max_px", e.max_px},

@@ -18,7 +18,8 @@ struct EstimatedBlur {
 };
 
 // The truth of `rig` beside the estimate, as the kind-specific fields of camera-error/1
-// (docs/formats.md): "truth" (the rig's homography, distortion, PSF and defocus), "mapping"
+// (docs/formats.md): "truth" (the rig's mapping and blur in homography/2's and psf/1's
+// fields: projector, camera, homography, inverse, distortion, psf, defocus_px), "mapping"
 // {rms_px, max_px, points} over `roi` (projector pixels), and with a blur "psf"
 // {width_centre_px, width_corner_px, truth_centre_px, truth_corner_px, relative_error_centre,
 // relative_error_corner}: the system's RMS widths (camera/psf.h: system_width).

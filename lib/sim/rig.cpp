@@ -3,24 +3,16 @@
 #include <cmath>
 #include <fstream>
 #include <set>
-#include <sstream>
 
 #include "io/atomic.h"
 #include "util/error.h"
+#include "util/format.h"
 
 namespace tl::sim {
 namespace {
 
 constexpr const char* kFieldHint = "docs/rig.md describes every field of a rig file";
 constexpr double kPi = 3.14159265358979323846;
-
-std::string num(double v) {
-  std::ostringstream s;
-  s.imbue(std::locale::classic());
-  s.precision(6);
-  s << v;
-  return s.str();
-}
 
 // One JSON object of a rig file, read field by field. It remembers which keys were read, so
 // that a misspelt key ("sensitivty") is an error instead of silently taking the default.
@@ -139,7 +131,7 @@ Vignetting read_vignetting(Section s) {
   } else if (model == "cos4") {
     const double a = s.number("half_field_deg", 0);
     if (!(a >= 0 && a < 80))
-      s.fail("half_field_deg", "is " + num(a) + "; it must be in [0, 80) degrees");
+      s.fail("half_field_deg", "is " + format_number(a) + "; it must be in [0, 80) degrees");
     v.k = std::tan(a * kPi / 180) * std::tan(a * kPi / 180);
   } else {
     s.fail("model", "is " + quote(model) + "; use rational, cos4 or none");
@@ -318,12 +310,9 @@ bool finite_all(const cv::Matx33d& m) {
 
 cv::Mat Vignetting::image(Size size) const {
   cv::Mat v(size.h, size.w, CV_32FC1);
-  const double cx = (size.w - 1) / 2.0, cy = (size.h - 1) / 2.0;
-  const double half_diagonal = std::max(1e-9, std::hypot(size.w / 2.0, size.h / 2.0));
   for (int y = 0; y < size.h; ++y) {
     float* row = v.ptr<float>(y);
-    for (int x = 0; x < size.w; ++x)
-      row[x] = static_cast<float>(at(std::hypot(x - cx, y - cy) / half_diagonal));
+    for (int x = 0; x < size.w; ++x) row[x] = static_cast<float>(at(camera::frame_radius(size, x, y)));
   }
   return v;
 }
@@ -370,36 +359,36 @@ bool CameraOptions::IsValid(std::string* error) const {
   if (kind != CameraKind::kVirtual) return true;  // the rest describes the simulated sensor
   if (!(std::isfinite(sensitivity) && sensitivity > 0))
     return fail("sensitivity",
-                "is " + num(sensitivity) + "; it must be > 0 (DN per second per unit radiance)");
+                "is " + format_number(sensitivity) + "; it must be > 0 (DN per second per unit radiance)");
   if (!(nonnegative(gain_sigma) && gain_sigma <= 0.2))
-    return fail("gain_sigma", "is " + num(gain_sigma) + "; it must be in [0, 0.2]");
+    return fail("gain_sigma", "is " + format_number(gain_sigma) + "; it must be in [0, 0.2]");
   if (!nonnegative(read_noise_dn))
-    return fail("read_noise_dn", "is " + num(read_noise_dn) + "; it must be >= 0");
+    return fail("read_noise_dn", "is " + format_number(read_noise_dn) + "; it must be >= 0");
   if (!(std::isfinite(electrons_per_dn) && electrons_per_dn > 0))
-    return fail("electrons_per_dn", "is " + num(electrons_per_dn) + "; it must be > 0");
+    return fail("electrons_per_dn", "is " + format_number(electrons_per_dn) + "; it must be > 0");
   if (!(nonnegative(black_offset_dn) && black_offset_dn < saturation()))
-    return fail("black_offset_dn", "is " + num(black_offset_dn) + "; it must be in [0, " +
+    return fail("black_offset_dn", "is " + format_number(black_offset_dn) + "; it must be in [0, " +
                                        std::to_string(saturation()) + ")");
   if (!(nonnegative(psf_sigma_px) && psf_sigma_px <= 5))
-    return fail("psf_sigma_px", "is " + num(psf_sigma_px) + "; it must be in [0, 5] pixels");
+    return fail("psf_sigma_px", "is " + format_number(psf_sigma_px) + "; it must be in [0, 5] pixels");
   if (std::string why; !psf().IsValid(&why)) return fail("psf", "is not valid: " + why);
   if (std::string why; !distortion.IsValid(&why)) {
     *error = "camera.distortion." + why;
     return false;
   }
   if (!nonnegative(vignetting.k))
-    return fail("vignetting.k", "is " + num(vignetting.k) + "; it must be >= 0");
+    return fail("vignetting.k", "is " + format_number(vignetting.k) + "; it must be >= 0");
   if (!nonnegative(readout_s))
-    return fail("readout_s", "is " + num(readout_s) + "; it must be >= 0");
+    return fail("readout_s", "is " + format_number(readout_s) + "; it must be >= 0");
   if (!(std::isfinite(exposure_min_s) && exposure_min_s > 0))
-    return fail("exposure_min_s", "is " + num(exposure_min_s) + "; it must be > 0");
+    return fail("exposure_min_s", "is " + format_number(exposure_min_s) + "; it must be > 0");
   if (!(std::isfinite(exposure_max_s) && exposure_max_s >= exposure_min_s))
-    return fail("exposure_max_s", "is " + num(exposure_max_s) +
+    return fail("exposure_max_s", "is " + format_number(exposure_max_s) +
                                       "; it must be at least exposure_min_s (" +
-                                      num(exposure_min_s) + ")");
+                                      format_number(exposure_min_s) + ")");
   if (!(nonnegative(exposure_step_s) && exposure_step_s <= exposure_min_s))
     return fail("exposure_step_s",
-                "is " + num(exposure_step_s) + "; it must be in [0, exposure_min_s]");
+                "is " + format_number(exposure_step_s) + "; it must be in [0, exposure_min_s]");
   return true;
 }
 
@@ -412,20 +401,20 @@ bool ProjectorOptions::IsValid(std::string* error) const {
     return fail("resolution",
                 "is " + to_string(resolution) + "; it must be [W, H] with W, H in 1..65536");
   if (!(std::isfinite(refresh_hz) && refresh_hz > 0))
-    return fail("refresh_hz", "is " + num(refresh_hz) + "; it must be > 0");
+    return fail("refresh_hz", "is " + format_number(refresh_hz) + "; it must be > 0");
   if (kind != ProjectorKind::kVirtual) return true;
   for (int c = 0; c < 3; ++c)
     if (!(std::isfinite(white[c]) && white[c] > 0))
-      return fail("white", "has " + num(white[c]) + " in channel " + std::to_string(c) +
+      return fail("white", "has " + format_number(white[c]) + " in channel " + std::to_string(c) +
                                "; every channel must be > 0");
   if (!(std::isfinite(contrast) && contrast >= 1))
-    return fail("contrast", "is " + num(contrast) + "; it must be >= 1 (full white / full black)");
+    return fail("contrast", "is " + format_number(contrast) + "; it must be >= 1 (full white / full black)");
   if (!(std::isfinite(vignetting.k) && vignetting.k >= 0))
-    return fail("vignetting.k", "is " + num(vignetting.k) + "; it must be >= 0");
+    return fail("vignetting.k", "is " + format_number(vignetting.k) + "; it must be >= 0");
   if (!(std::isfinite(defocus_px) && defocus_px >= 0 && defocus_px <= 5))
-    return fail("defocus_px", "is " + num(defocus_px) + "; it must be in [0, 5] projector pixels");
+    return fail("defocus_px", "is " + format_number(defocus_px) + "; it must be in [0, 5] projector pixels");
   if (!(std::isfinite(gamma) && gamma >= 0.2 && gamma <= 5))
-    return fail("gamma", "is " + num(gamma) + "; it must be in [0.2, 5]");
+    return fail("gamma", "is " + format_number(gamma) + "; it must be in [0.2, 5]");
   return true;
 }
 
@@ -461,7 +450,7 @@ bool RigOptions::IsValid(std::string* error) const {
   const GeometryOptions& g = geometry;
   if (!g.explicit_matrix) {
     if (!(std::isfinite(g.scale) && g.scale > 0))
-      return fail("geometry.scale is " + num(g.scale) + "; it must be > 0");
+      return fail("geometry.scale is " + format_number(g.scale) + "; it must be > 0");
     for (double v :
          {g.rotation_deg, g.translation[0], g.translation[1], g.perspective[0], g.perspective[1]})
       if (!std::isfinite(v)) return fail("geometry has a parameter that is not a finite number");
@@ -493,7 +482,7 @@ bool RigOptions::IsValid(std::string* error) const {
   for (const auto& q : corners)
     if (!((h * cv::Vec3d(q[0], q[1], 1))[2] > 0))
       return fail(
-          "geometry maps the projector ROI corner (" + num(q[0]) + ", " + num(q[1]) +
+          "geometry maps the projector ROI corner (" + format_number(q[0]) + ", " + format_number(q[1]) +
           ") beyond the camera's horizon; " +
           (g.explicit_matrix ? "check geometry.matrix's last row" : "reduce geometry.perspective"));
   const camera::Mapping lens = mapping();
@@ -502,14 +491,14 @@ bool RigOptions::IsValid(std::string* error) const {
     const double x = at.x, y = at.y;
     if (x < -0.5 || y < -0.5 || x > c.w - 0.5 || y > c.h - 0.5)
       return fail("geometry maps the projector ROI " + to_string(roi) + " partly outside the " +
-                  to_string(c) + " camera (corner (" + num(q[0]) + ", " + num(q[1]) +
-                  ") lands at (" + num(x) + ", " + num(y) +
+                  to_string(c) + " camera (corner (" + format_number(q[0]) + ", " + format_number(q[1]) +
+                  ") lands at (" + format_number(x) + ", " + format_number(y) +
                   ")); lower geometry.scale, move geometry.translation or shrink geometry.roi");
   }
   for (int ch = 0; ch < 3; ++ch)
     if (!(std::isfinite(scene.cover_albedo[ch]) && scene.cover_albedo[ch] >= 0 &&
           scene.cover_albedo[ch] <= 1))
-      return fail("scene.cover_albedo has " + num(scene.cover_albedo[ch]) +
+      return fail("scene.cover_albedo has " + format_number(scene.cover_albedo[ch]) +
                   "; every channel must be in [0, 1]");
   if (scene.kind == SceneKind::kSample && scene.responses.empty())
     return fail("scene.responses is missing; a sample scene needs a responses.h5");

@@ -76,29 +76,30 @@ setup() {
   assert_not_exist p.json
 }
 
-@test "demosaiced, blank, missing and foreign captures are clear errors, with no output" {
+# fit_dots0 FILE: psf-fit with FILE as the capture of dots-0 alone.
+fit_dots0() {
   run psf-fit --patterns out/patterns/patterns.json --homography out/calib/homography.json -o p.json \
-    dots-0=out/rgb/dots-0.exr
+    "dots-0=$1"
+}
+
+@test "demosaiced, blank, missing and foreign captures are clear errors, with no output" {
+  fit_dots0 out/rgb/dots-0.exr
   assert_failure 1
   assert_output --partial "HDR mosaic (one channel)"
   # A smooth ramp where the dots should be: the model cannot describe it.
   tl-test-fixture exr-mosaic -o ramp.exr --width 320 --height 240 --cfa RGGB
-  run psf-fit --patterns out/patterns/patterns.json --homography out/calib/homography.json -o p.json \
-    dots-0=ramp.exr
+  fit_dots0 ramp.exr
   assert_failure 1
   assert_output --partial "residual"
-  run psf-fit --patterns out/patterns/patterns.json --homography out/calib/homography.json -o p.json \
-    dots-0=nowhere.exr
+  fit_dots0 nowhere.exr
   assert_failure 1
   assert_output --partial "does not exist"
   tl-test-fixture exr-mosaic -o small.exr --width 64 --height 48 --cfa RGGB
-  run psf-fit --patterns out/patterns/patterns.json --homography out/calib/homography.json -o p.json \
-    dots-0=small.exr
+  fit_dots0 small.exr
   assert_failure 1
   assert_output --partial "same camera"
-  # A mapping of another rig puts the dots elsewhere: the model does not fit them.
-  run psf-fit --patterns out/patterns/patterns.json --homography out/calib/homography.json -o p.json \
-    dots-0=out/hdr/dots-1.exr
+  # Another pattern's capture: its dots lie elsewhere than the mapping puts dots-0's.
+  fit_dots0 out/hdr/dots-1.exr
   assert_failure 1
   assert_output --partial "residual"
   assert_not_exist p.json

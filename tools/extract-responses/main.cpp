@@ -165,8 +165,8 @@ int main(int argc, char** argv) {
     if (blur_unknown)
       tool.note("note: no --psf given; the inversion models the pixel box alone (run psf-fit on the dot "
                 "captures for the system's blur)");
-    // What the calibration says about the rig's sampling (docs/extract.md's study): below about
-    // 2 camera pixels per projector pixel red and blue are sampled less than once per unknown.
+    // What the calibration says about the rig's sampling (docs/extract.md): below 4 camera
+    // pixels per projector pixel (area) red and blue have less than one sample per unknown.
     const double density = cal.density({set.roi.x + set.roi.w / 2.0, set.roi.y + set.roi.h / 2.0});
     if (opt.invert && density < responses::kCoarseSampling) {
       char b[300];
@@ -236,12 +236,12 @@ int main(int argc, char** argv) {
                  {"energy_min", emin},
                  {"energy_mean", n ? esum / double(n) : 0.0},
                  {"energy_max", emax}};
+    io::Json blur;
+    geometry::to_json(geometry::PsfModel{opt.psf, opt.defocus_px}, blur);
     m.stats()["inversion"] = {{"method", method},
                               {"camera_px_per_projector_px", density},
-                              {"psf", {{"sigma_px", opt.psf.sigma_px}, {"growth", opt.psf.growth},
-                                       {"halo_weight", opt.psf.halo_weight},
-                                       {"halo_sigma_px", opt.psf.halo_sigma_px}}},
-                              {"defocus_px", opt.defocus_px},
+                              {"psf", blur["psf"]},
+                              {"defocus_px", blur["defocus_px"]},
                               {"cfa", camera::cfa_name(opt.cfa)},
                               {"iterations_mean", st.iterations_mean},
                               {"iterations_max", st.iterations_max},

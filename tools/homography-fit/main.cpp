@@ -28,30 +28,6 @@ const char* kExamples =
     "  rig-sim camera rig.json --homography h.json -o camera-error.json\n"
     "      on a virtual rig: the fit's error against the rig's true mapping\n";
 
-// The captures to use: ID=FILE arguments, or every dots pattern's <dir>/<id>.exr.
-std::map<std::string, fs::path> captures(const acquire::PatternSet& set,
-                                         const std::vector<std::string>& args, const fs::path& dir) {
-  std::map<std::string, fs::path> out;
-  for (const auto& a : args) {
-    const auto eq = a.find('=');
-    if (eq == std::string::npos || eq == 0 || eq + 1 == a.size())
-      throw UsageError("capture " + quote(a) + " is not ID=FILE", "e.g. dots-0=rgb/dots-0.exr");
-    const std::string id = a.substr(0, eq);
-    const auto& p = set.find(id);
-    if (p.kind != acquire::PatternKind::kDots)
-      throw UsageError("pattern " + quote(id) + " is not a dots pattern", "pass dots-* captures only");
-    if (!out.emplace(id, a.substr(eq + 1)).second)
-      throw UsageError("pattern " + quote(id) + " is given twice", "pass each capture once");
-  }
-  if (!dir.empty()) {
-    for (const auto& p : set.patterns)
-      if (p.kind == acquire::PatternKind::kDots && !out.count(p.id)) out.emplace(p.id, dir / (p.id + ".exr"));
-  }
-  if (out.empty())
-    throw UsageError("no dot captures given", "pass --images DIR or ID=FILE arguments");
-  return out;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -92,7 +68,7 @@ int main(int argc, char** argv) {
     io::check_output(out, tool.standard().overwrite, {patterns_path});
     const io::Json pdoc = io::read_manifest(patterns_path, "patterns");
     const acquire::PatternSet set = acquire::pattern_set_from_json(pdoc, patterns_path.string());
-    const auto files = captures(set, args, images_dir);
+    const auto files = acquire::dot_captures(set, args, images_dir, "dots-0=rgb/dots-0.exr");
 
     io::Manifest m = tool.manifest("homography/2");
     m.add_input(patterns_path);

@@ -29,31 +29,6 @@ const char* kExamples =
     "  psf-fit ... --no-halo --no-defocus -o psf.json\n"
     "      a single Gaussian (its sigma and growth towards the corners)\n";
 
-// ID=FILE arguments, or every dots pattern's <dir>/<id>.exr.
-std::map<std::string, fs::path> captures(const acquire::PatternSet& set,
-                                         const std::vector<std::string>& args,
-                                         const fs::path& dir) {
-  std::map<std::string, fs::path> out;
-  for (const auto& a : args) {
-    const auto eq = a.find('=');
-    if (eq == std::string::npos || eq == 0 || eq + 1 == a.size())
-      throw UsageError("capture " + quote(a) + " is not ID=FILE", "e.g. dots-0=hdr/dots-0.exr");
-    const std::string id = a.substr(0, eq);
-    if (set.find(id).kind != acquire::PatternKind::kDots)
-      throw UsageError("pattern " + quote(id) + " is not a dots pattern",
-                       "pass dots-* captures only");
-    if (!out.emplace(id, a.substr(eq + 1)).second)
-      throw UsageError("pattern " + quote(id) + " is given twice", "pass each capture once");
-  }
-  if (!dir.empty())
-    for (const auto& p : set.patterns)
-      if (p.kind == acquire::PatternKind::kDots && !out.count(p.id))
-        out.emplace(p.id, dir / (p.id + ".exr"));
-  if (out.empty())
-    throw UsageError("no dot captures given", "pass --images DIR or ID=FILE arguments");
-  return out;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -98,7 +73,7 @@ int main(int argc, char** argv) {
       throw Error("the homography is for a " + to_string(cal.projector) +
                       " projector, the patterns for " + to_string(set.projector),
                   "fit the homography with this pattern set");
-    const auto files = captures(set, args, images_dir);
+    const auto files = acquire::dot_captures(set, args, images_dir, "dots-0=hdr/dots-0.exr");
 
     io::Manifest m = tool.manifest("psf/1");
     m.add_input(patterns_path);
