@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include "io/h5.h"
+#include "support/test_util.h"
 
 namespace tl::acquire {
 namespace {
@@ -29,14 +30,8 @@ RawBracket bracket(int e, int w, int h) {
   return b;
 }
 
-class RawTest : public ::testing::Test {
+class RawTest : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("tl-raw-" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
 };
 
 TEST_F(RawTest, RoundTrips) {

@@ -13,6 +13,7 @@
 #include "io/manifest.h"
 #include "util/error.h"
 #include "util/rng.h"
+#include "support/test_util.h"
 
 namespace tl::textures {
 namespace {
@@ -21,15 +22,7 @@ namespace fs = std::filesystem;
 using factor::testing::grid;
 using ::testing::HasSubstr;
 
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
 // A small valid Peers model: T terms, 2 clusters (left / right half), random positive values.
 factor::NmfModelData small_nmf(int w, int h, int k, int terms) {
@@ -54,20 +47,8 @@ factor::NmfModelData small_nmf(int w, int h, int k, int terms) {
   return m;
 }
 
-class TexturesTest : public ::testing::Test {
+class TexturesTest : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("tl-textures-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  fs::path dir_;
 };
 
 const Texture& find(const TextureSet& s, const std::string& role, int index = -1) {

@@ -15,6 +15,7 @@
 #include "sim/truth.h"
 #include "util/error.h"
 #include "util/rng.h"
+#include "support/test_util.h"
 
 namespace tl::factor {
 namespace {
@@ -22,15 +23,7 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
 // Adjusted Rand index (Hubert & Arabie 1985) from the contingency table of two labellings.
 double adjusted_rand_index(const std::vector<int>& a, const std::vector<int>& b) {
@@ -234,19 +227,8 @@ TEST(KMeans, LeavesOutUnusedPointsAndRefusesImpossibleRequests) {
   EXPECT_THAT(error_message([&] { kmeans(f, 2, use, opt); }), HasSubstr("at least 1 attempt"));
 }
 
-class ClusterResponses : public ::testing::Test {
+class ClusterResponses : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("tl-cluster-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
 
   static sim::Material catalogue(const std::string& name, const std::string& preset = "small") {
     // CTest sets TL_SOURCE_DIR; run by hand, the test finds the tree from its own path.
@@ -269,7 +251,6 @@ class ClusterResponses : public ::testing::Test {
     return labels;
   }
 
-  fs::path dir_;
 };
 
 TEST_F(ClusterResponses, SeparatesTheTwoMarblesOfChecker4) {

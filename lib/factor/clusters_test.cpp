@@ -10,6 +10,7 @@
 #include "io/h5.h"
 #include "util/error.h"
 #include "util/rng.h"
+#include "support/test_util.h"
 
 namespace tl::factor {
 namespace {
@@ -17,29 +18,10 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
-class ClustersTest : public ::testing::Test {
+class ClustersTest : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("tl-clusters-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
 
   static Clusters sample(int w = 5, int h = 4, int k = 3, int count = 2) {
     Clusters c;
@@ -82,7 +64,6 @@ class ClustersTest : public ::testing::Test {
     return p;
   }
 
-  fs::path dir_;
 };
 
 TEST_F(ClustersTest, WriteThenReadGivesTheSameClusters) {

@@ -11,6 +11,7 @@
 #include "factor/responses_model.h"
 #include "factor/test_responses.h"
 #include "util/error.h"
+#include "support/test_util.h"
 
 namespace tl::factor {
 namespace {
@@ -20,15 +21,7 @@ using testing::grid;
 using ::testing::HasSubstr;
 using testing::write_responses;
 
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
 float value(int x, int y, int dx, int dy, int c) {
   return (1.0f + 0.1f * float((x * 7 + y * 3) % 5)) * std::exp(-0.5f * float(dx * dx + dy * dy)) *
@@ -61,21 +54,13 @@ class Edited : public Model {
   std::size_t bytes_;
 };
 
-class EvaluateTest : public ::testing::Test {
+class EvaluateTest : public test_support::TempDirTest {
  protected:
   void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("tl-evaluate-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    TempDirTest::SetUp();
     ref_ = dir_ / "ref.h5";
   }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  fs::path dir_, ref_;
+  fs::path ref_;
 };
 
 TEST_F(EvaluateTest, TheReferenceAsItsOwnModelHasNoErrorAndRatioOne) {

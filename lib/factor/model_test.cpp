@@ -12,6 +12,7 @@
 #include "io/h5.h"
 #include "util/error.h"
 #include "util/rng.h"
+#include "support/test_util.h"
 
 namespace tl::factor {
 namespace {
@@ -21,34 +22,14 @@ using testing::grid;
 using ::testing::HasSubstr;
 using testing::write_responses;
 
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
 float value(int x, int y, int dx, int dy, int c) {
   return 0.001f * float(1 + x + 10 * y) + 0.1f * float(dx * dx + dy * dy) + 0.01f * c;
 }
 
-class ModelTest : public ::testing::Test {
+class ModelTest : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("tl-model-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
-  fs::path dir_;
 };
 
 TEST_F(ModelTest, AResponsesFileIsAnExactModelOfItself) {

@@ -12,6 +12,7 @@
 #include "io/atomic.h"
 #include "util/error.h"
 #include "util/rng.h"
+#include "support/test_util.h"
 
 namespace tl::factor {
 namespace {
@@ -19,15 +20,7 @@ namespace {
 namespace fs = std::filesystem;
 using ::testing::HasSubstr;
 
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
 // Data of exactly the model's form: known non-negative F (N x T), H (T x N) per channel and
 // two clusters (left and right half) with exponential kernels, on a W x W grid.
@@ -75,20 +68,15 @@ struct Exact {
   }
 };
 
-class NmfTest : public ::testing::Test {
+class NmfTest : public test_support::TempDirTest {
  protected:
   void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("tl-nmf-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    TempDirTest::SetUp();
     threads_ = omp_get_max_threads();
   }
   void TearDown() override {
     omp_set_num_threads(threads_);
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
+    TempDirTest::TearDown();
   }
 
   fs::path write(const std::string& name, int w, int h, int k,
@@ -121,7 +109,6 @@ class NmfTest : public ::testing::Test {
                  [&](int x, int y, int dx, int dy, int c) { return e.value(x, y, dx, dy, c); });
   }
 
-  fs::path dir_;
   int threads_ = 1;
 };
 

@@ -15,6 +15,7 @@
 #include "factor/test_responses.h"
 #include "util/error.h"
 #include "util/rng.h"
+#include "support/test_util.h"
 
 namespace tl::factor {
 namespace {
@@ -24,15 +25,7 @@ using ::testing::HasSubstr;
 using testing::grid;
 using testing::responses_of;
 
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
 SvdGaData data_of(const responses::Info& info, const testing::ValueFn& value,
                   std::vector<std::uint8_t> valid = {}) {

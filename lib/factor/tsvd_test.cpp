@@ -12,6 +12,7 @@
 #include "factor/test_responses.h"
 #include "io/h5.h"
 #include "util/error.h"
+#include "support/test_util.h"
 
 namespace tl::factor {
 namespace {
@@ -21,15 +22,7 @@ using testing::grid;
 using ::testing::HasSubstr;
 using testing::write_responses;
 
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
 // A response that varies with the point in more ways than a few ranks hold.
 float value(int x, int y, int dx, int dy, int c) {
@@ -39,14 +32,8 @@ float value(int x, int y, int dx, int dy, int c) {
          0.05f * float(((x * 3 + y * 5 + dx * 7 + dy * 11 + c) % 4 + 4) % 4);
 }
 
-class TsvdTest : public ::testing::Test {
+class TsvdTest : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("tl_tsvd_" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
 };
 
 // A_c as tsvd sees it: 0 outside the support and on points that are not valid.

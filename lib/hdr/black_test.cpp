@@ -9,6 +9,7 @@
 #include "support/raw_synth.h"
 #include "util/error.h"
 #include "util/rng.h"
+#include "support/test_util.h"
 
 namespace tl::hdr {
 namespace {
@@ -61,13 +62,8 @@ synth::SynthOptions black_bracket(std::uint64_t seed) {
   return o;
 }
 
-class BlackFiles : public ::testing::Test {
+class BlackFiles : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("tl-black-" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
   // Writes `n` black brackets and returns their paths.
   std::vector<fs::path> brackets(int n, std::uint64_t seed0 = 100) {
     std::vector<fs::path> paths;
@@ -77,7 +73,6 @@ class BlackFiles : public ::testing::Test {
     }
     return paths;
   }
-  fs::path dir_;
 };
 
 TEST(BlackLevel, WelfordMatchesTwoPassMeanAndVariance) {

@@ -7,6 +7,7 @@
 #include "io/exr.h"
 #include "support/raw_synth.h"
 #include "util/error.h"
+#include "support/test_util.h"
 
 namespace tl::hdr {
 namespace {
@@ -39,11 +40,10 @@ synth::SynthOptions camera(const std::string& pattern, std::uint64_t seed) {
   return o;
 }
 
-class HdrPipeline : public ::testing::Test {
+class HdrPipeline : public test_support::TempDirTest {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("tl-hdr-pipeline-" + std::to_string(::getpid()));
-    fs::create_directories(dir_);
+    TempDirTest::SetUp();
     black_ = dir_ / "black.h5";
     flat_ = dir_ / "white.exr";
     raw_ = dir_ / "P.h5";
@@ -58,8 +58,6 @@ class HdrPipeline : public ::testing::Test {
     write_mosaic(flat_, w.image, w.info);
     acquire::write_raw(raw_, synth::synth_bracket(camera("grid-0-0", 4)));
   }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
   fs::path black_, flat_, raw_;
 };
 

@@ -8,25 +8,17 @@
 #include <thread>
 
 #include "util/error.h"
+#include "support/test_util.h"
 
 namespace tl::io {
 namespace {
 
-class AtomicTest : public ::testing::Test {
+class AtomicTest : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("tl-atomic-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
   // Files in the folder, temporaries included.
   int entries() const {
     return static_cast<int>(std::distance(fs::directory_iterator(dir_), fs::directory_iterator()));
   }
-  fs::path dir_;
 };
 
 TEST_F(AtomicTest, WritesAndReplaces) {

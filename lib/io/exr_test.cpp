@@ -18,6 +18,7 @@
 
 #include "io/atomic.h"
 #include "util/error.h"
+#include "support/test_util.h"
 
 namespace tl::exr {
 namespace {
@@ -96,24 +97,12 @@ std::size_t offset_table_start(const std::string& bytes, std::size_t chunks) {
   return std::string::npos;
 }
 
-class ExrTest : public ::testing::Test {
+class ExrTest : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("tl-exr-" + std::string(info->name()) + "-" + std::to_string(::getpid()) + "-" +
-            std::to_string(std::random_device{}()));
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
   fs::path path(const std::string& name) const { return dir_ / name; }
   bool dir_is_empty() const { return fs::is_empty(dir_); }
 
  private:
-  fs::path dir_;
 };
 
 TEST_F(ExrTest, RoundTripsOneChannelFloatExactly) {

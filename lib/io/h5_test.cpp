@@ -14,6 +14,7 @@
 
 #include "io/atomic.h"
 #include "util/error.h"
+#include "support/test_util.h"
 
 #if defined(__SANITIZE_ADDRESS__)
 #include <sanitizer/lsan_interface.h>
@@ -41,15 +42,7 @@ std::vector<T> values(std::size_t n, std::size_t first = 0) {
 }
 
 // The message of the tl::Error `f` throws; a failure when it throws none.
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
 void overwrite(const fs::path& p, std::uintmax_t offset, const std::string& bytes) {
   std::fstream f(p, std::ios::in | std::ios::out | std::ios::binary);
@@ -62,19 +55,8 @@ void write_text(const fs::path& p, const std::string& text) {
   std::ofstream(p) << text;
 }
 
-class H5Test : public ::testing::Test {
+class H5Test : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("tl-h5-" + std::string(info->test_suite_name()) + "-" +
-                                        info->name() + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
 
   // A small float32 [rows, 4, 3] dataset "/x" with chunks of `chunk_rows` rows.
   fs::path write_small(const std::string& name, std::size_t rows = 40, std::size_t chunk_rows = 8) {
@@ -88,7 +70,6 @@ class H5Test : public ::testing::Test {
     return p;
   }
 
-  fs::path dir_;
 };
 
 using H5Dataset = H5Test;

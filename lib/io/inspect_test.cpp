@@ -11,6 +11,7 @@
 
 #include "io/exr.h"
 #include "util/error.h"
+#include "support/test_util.h"
 
 namespace tl::io {
 namespace {
@@ -18,33 +19,14 @@ namespace {
 using ::testing::HasSubstr;
 
 // The message of the tl::Error `f` throws; a failure when it throws none.
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
 void write_text(const fs::path& p, const std::string& text) {
   std::ofstream(p, std::ios::binary) << text;
 }
 
-class InspectTest : public ::testing::Test {
+class InspectTest : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("tl-inspect-" + std::string(info->test_suite_name()) + "-" +
-                                        info->name() + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override {
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
-  }
 
   // Root attributes, a nested float32 dataset with attributes, a bare uint8 one.
   fs::path write_h5(const std::string& name) {
@@ -80,7 +62,6 @@ class InspectTest : public ::testing::Test {
     return manifest_path(data);
   }
 
-  fs::path dir_;
 };
 
 using InspectFormat = InspectTest;

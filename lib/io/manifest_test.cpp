@@ -5,21 +5,13 @@
 
 #include "io/hash.h"
 #include "util/error.h"
+#include "support/test_util.h"
 
 namespace tl::io {
 namespace {
 
-class ManifestTest : public ::testing::Test {
+class ManifestTest : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("tl-manifest-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  fs::path dir_;
 };
 
 TEST(Hash, KnownSha256) {

@@ -12,6 +12,7 @@
 #include "factor/test_responses.h"
 #include "util/error.h"
 #include "util/rng.h"
+#include "support/test_util.h"
 
 namespace tl::render {
 namespace {
@@ -20,40 +21,26 @@ namespace fs = std::filesystem;
 using factor::testing::grid;
 using ::testing::HasSubstr;
 
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
 float value(int x, int y, int dx, int dy, int c) {
   return float((1 + 0.1 * x + 0.05 * y) * std::exp(-0.4 * (dx * dx + dy * dy)) * (1 + 0.2 * c));
 }
 
-class RelightTest : public ::testing::Test {
+class RelightTest : public test_support::TempDirTest {
  protected:
   void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("tl-relight-" + std::string(info->name()) + "-" + std::to_string(::getpid()));
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
+    TempDirTest::SetUp();
     threads_ = omp_get_max_threads();
   }
   void TearDown() override {
     omp_set_num_threads(threads_);
-    std::error_code ec;
-    fs::remove_all(dir_, ec);
+    TempDirTest::TearDown();
   }
   fs::path responses(const responses::Info& info) {
     factor::testing::write_responses(dir_ / "r.h5", info, value);
     return dir_ / "r.h5";
   }
-  fs::path dir_;
   int threads_ = 1;
 };
 

@@ -9,32 +9,17 @@
 #include "io/atomic.h"
 #include "io/hash.h"
 #include "util/error.h"
+#include "support/test_util.h"
 
 namespace tl::reports {
 namespace {
 
 using ::testing::HasSubstr;
 
-std::string error_message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const tl::Error& e) {
-    return e.message();
-  }
-  ADD_FAILURE() << "expected a tl::Error";
-  return {};
-}
+using test_support::error_message;
 
-class ReportTest : public ::testing::Test {
+class ReportTest : public test_support::TempDirTest {
  protected:
-  void SetUp() override {
-    dir_ = fs::temp_directory_path() /
-           ("tl-report-" + std::to_string(::getpid()) + "-" +
-            ::testing::UnitTest::GetInstance()->current_test_info()->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
 
   void write_json(const fs::path& path, const io::Json& doc) { io::write_file_atomic(path, doc.dump(2)); }
 
@@ -68,7 +53,6 @@ class ReportTest : public ::testing::Test {
     return p;
   }
 
-  fs::path dir_;
 };
 
 TEST_F(ReportTest, GathersAcquisitionAndMethodFigures) {

@@ -1,6 +1,6 @@
 // extract_responses through the virtual rig against rig-sim truth: a sample of ground-truth
 // responses seen through small.json (noise on), captured with the crude HDR merge of
-// sim/crude_hdr.h (hdr-merge is not in yet), demosaiced, extracted with the true homography
+// tests/support/crude_hdr.h, demosaiced, extracted with the true mapping and blur
 // (tests/support/extract_scene.h). bench/extract.cpp measures more cases.
 #include "responses/extract.h"
 

@@ -1,8 +1,8 @@
 #pragma once
 // A virtual-rig scene for extract-responses' test and benchmark: ground-truth responses of a
 // material sample, the grid-pattern captures of that sample through a rig (crude HDR merge of
-// sim/crude_hdr.h, flat-fielded, demosaiced) and the white cover's capture, with the rig's
-// true homography.
+// tests/support/crude_hdr.h, flat-fielded, demosaiced) and the white cover's capture, with the
+// rig's true mapping.
 
 #include <algorithm>
 #include <cstdlib>
@@ -16,7 +16,7 @@
 #include "geometry/homography.h"
 #include "io/exr.h"
 #include "responses/extract.h"
-#include "sim/crude_hdr.h"
+#include "support/crude_hdr.h"
 #include "sim/material.h"
 #include "sim/rig.h"
 #include "sim/truth.h"
@@ -81,15 +81,15 @@ inline void capture(const SceneOptions& o, Scene& s) {
   sim::VirtualRig rig(s.rig, o.seed);
   s.cal = s.rig.mapping();
   rig.set_scene(sim::SceneKind::kCover);
-  const cv::Mat white = sim::capture_rate(rig, acquire::render_pattern(s.set, s.set.find("white")));
-  const cv::Mat black_cover = sim::capture_rate(rig, acquire::render_pattern(s.set, s.set.find("black")));
+  const cv::Mat white = test_support::capture_rate(rig, acquire::render_pattern(s.set, s.set.find("white")));
+  const cv::Mat black_cover = test_support::capture_rate(rig, acquire::render_pattern(s.set, s.set.find("black")));
   const cv::Mat flat = white - black_cover;
-  s.images["white"] = sim::flat_fielded_rgb(white, black_cover, flat, s.rig.camera.cfa);
+  s.images["white"] = test_support::flat_fielded_rgb(white, black_cover, flat, s.rig.camera.cfa);
   rig.set_scene(sim::SceneKind::kSample);
-  const cv::Mat black = sim::capture_rate(rig, acquire::render_pattern(s.set, s.set.find("black")));
+  const cv::Mat black = test_support::capture_rate(rig, acquire::render_pattern(s.set, s.set.find("black")));
   for (const auto& p : s.set.patterns)
     if (p.kind == acquire::PatternKind::kGrid)
-      s.images[p.id] = sim::flat_fielded_rgb(sim::capture_rate(rig, acquire::render_pattern(s.set, p)), black,
+      s.images[p.id] = test_support::flat_fielded_rgb(test_support::capture_rate(rig, acquire::render_pattern(s.set, p)), black,
                                              flat, s.rig.camera.cfa);
 }
 

@@ -1,6 +1,6 @@
 // tl-rig-capture: captures of a pattern set through the virtual rig, as EXRs in the state
 // extract-responses and homography-fit expect (HDR, black-subtracted, flat-fielded,
-// demosaiced), made with the crude merge of sim/crude_hdr.h until hdr-merge is in.
+// demosaiced), made with the crude merge of tests/support/crude_hdr.h.
 // Test support only: built into build/test-bin, not installed, not a tool.
 //
 //   tl-rig-capture capture --rig R --patterns P -o DIR [--scene cover|sample]
@@ -20,7 +20,7 @@
 #include "geometry/homography.h"
 #include "io/exr.h"
 #include "io/manifest.h"
-#include "sim/crude_hdr.h"
+#include "support/crude_hdr.h"
 #include "sim/rig.h"
 #include "sim/virtual_rig.h"
 #include "util/error.h"
@@ -40,7 +40,7 @@ void capture(const fs::path& rig_path, const fs::path& patterns, const fs::path&
   const auto& white_p = set.find("white");
   rig.set_scene(sim::SceneKind::kCover);
   auto rate_of = [&](const acquire::Pattern& p) -> cv::Mat {
-    if (!noise_free) return sim::capture_rate(rig, acquire::render_pattern(set, p));
+    if (!noise_free) return test_support::capture_rate(rig, acquire::render_pattern(set, p));
     rig.show(acquire::render_pattern(set, p));
     return rig.expected_rate();
   };
@@ -51,7 +51,7 @@ void capture(const fs::path& rig_path, const fs::path& patterns, const fs::path&
   for (const auto& p : set.patterns) {
     const bool take = kind == "all" || kind == acquire::kind_name(p.kind);
     if (!take || p.kind == acquire::PatternKind::kBlack) continue;
-    const exr::Image img = sim::flat_fielded_rgb(rate_of(p), black, flat, opt.camera.cfa);
+    const exr::Image img = test_support::flat_fielded_rgb(rate_of(p), black, flat, opt.camera.cfa);
     exr::write(dir / (p.id + ".exr"), img);
   }
 }

@@ -3,13 +3,16 @@
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 
+#include "acquire/aravis_camera.h"
 #include "acquire/bracket.h"
 #include "acquire/patterns.h"
+#include "acquire/projectors.h"
 #include "acquire/raw.h"
-#include "acquire/rig_devices.h"
 #include "cli/tool.h"
 #include "io/atomic.h"
 #include "io/manifest.h"
+#include "sim/rig.h"
+#include "sim/virtual_rig.h"
 #include "util/error.h"
 #include "util/rng.h"
 
@@ -31,6 +34,49 @@ std::uint64_t capture_seed(std::uint64_t seed, const std::string& pattern, int c
   std::uint64_t h = 1469598103934665603ull;  // FNV-1a of the pattern id
   for (unsigned char c : pattern) h = (h ^ c) * 1099511628211ull;
   return Rng(seed ^ h, static_cast<std::uint64_t>(capture)).next();
+}
+
+// The camera and projector the rig file names: the virtual rig of rig-sim, an Aravis camera, a
+// projector window or none. The choice lives here, above both the acquisition library and the
+// simulator, so that neither knows the other: a recipe switches between simulation and
+// hardware by its rig file alone.
+struct RigDevices {
+  std::shared_ptr<acquire::Camera> camera;
+  std::shared_ptr<acquire::Projector> projector;
+  std::shared_ptr<sim::VirtualRig> virtual_rig;  // set when the camera is the virtual one
+};
+
+// A virtual camera needs the virtual projector (it renders what that projector shows) and the
+// reverse; `seed` seeds the virtual rig's noise, `aravis` applies to an Aravis camera only.
+RigDevices open_rig_devices(const sim::RigOptions& rig, std::uint64_t seed,
+                            const acquire::AravisOptions& aravis) {
+  const bool virtual_camera = rig.camera.kind == sim::CameraKind::kVirtual;
+  const bool virtual_projector = rig.projector.kind == sim::ProjectorKind::kVirtual;
+  if (virtual_camera != virtual_projector)
+    throw Error(
+        std::string("the rig pairs a ") + sim::kind_name(rig.camera.kind) + " camera with a " +
+            sim::kind_name(rig.projector.kind) + " projector",
+        "the virtual camera only sees the virtual projector: make both virtual, or neither");
+  RigDevices d;
+  if (virtual_camera) {
+    sim::VirtualDevices v = sim::make_virtual_devices(rig, seed);
+    d.camera = v.camera;
+    d.projector = v.projector;
+    d.virtual_rig = v.rig;
+    return d;
+  }
+  d.camera = std::make_shared<acquire::AravisCamera>(rig.camera.device, aravis);
+  if (rig.projector.kind == sim::ProjectorKind::kWindow) {
+    acquire::WindowProjectorOptions w;
+    w.display = rig.projector.display;
+    w.resolution = rig.projector.resolution;
+    w.refresh_hz = rig.projector.refresh_hz;
+    d.projector = std::make_shared<acquire::WindowProjector>(w);
+  } else {
+    d.projector =
+        std::make_shared<acquire::NoProjector>(rig.projector.refresh_hz, rig.projector.resolution);
+  }
+  return d;
 }
 
 cv::Mat load_pattern(const fs::path& dir, const acquire::Pattern& p, Size projector) {
@@ -63,21 +109,25 @@ int main(int argc, char** argv) {
   bool no_packet_socket = false;
   Rect camera_roi{};
   tool.describe_output("Output raw bracket (raw/1 HDF5; a manifest is written beside it)");
-  tool.option("--rig", rig_path, "Rig file (rig/1): camera, projector, geometry, scene")->required();
+  tool.option("--rig", rig_path, "Rig file (rig/1): camera, projector, geometry, scene")
+      ->required();
   tool.option("--patterns", patterns_path, "patterns.json of the pattern set")->required();
   tool.option("--pattern", pattern_id, "Id of the pattern to show (e.g. grid-03-07, black)")
       ->required();
-  tool.option("--scene", scene, "Virtual rig only: cover (white cover) or sample; default: the "
-                                "rig file's");
-  tool.option("--truth", truth, "Virtual rig only: ground-truth responses.h5 of the sample "
-                                "(rig-sim truth), instead of the rig file's");
-  tool.option("--capture", capture, "Index of a repeated capture of one pattern (noise stream)",
-              0, 1 << 30);
+  tool.option("--scene", scene,
+              "Virtual rig only: cover (white cover) or sample; default: the "
+              "rig file's");
+  tool.option("--truth", truth,
+              "Virtual rig only: ground-truth responses.h5 of the sample "
+              "(rig-sim truth), instead of the rig file's");
+  tool.option("--capture", capture, "Index of a repeated capture of one pattern (noise stream)", 0,
+              1 << 30);
   tool.option("--shortest", b.shortest_s, "Shortest exposure, s (0: one refresh period)");
   tool.option("--longest", b.longest_s, "Longest exposure, s (rounded down to whole periods)");
   tool.option("--count", b.count, "Exposures spaced evenly in log (0: doubling)", 0, 64);
-  tool.option("--refresh-hz", b.refresh_hz, "Refresh rate exposures are multiples of (0: the "
-                                            "projector's)");
+  tool.option("--refresh-hz", b.refresh_hz,
+              "Refresh rate exposures are multiples of (0: the "
+              "projector's)");
   tool.option("--settle", b.settle_s, "Wait after showing the pattern, s");
   tool.option("--retries", b.max_retries, "Captures of one frame that may arrive incomplete", 0,
               1000);
@@ -85,7 +135,8 @@ int main(int argc, char** argv) {
   tool.option("--camera-roi", camera_roi, "Aravis: sensor region X,Y,W,H, or all");
   tool.flag("--no-packet-socket", no_packet_socket,
             "Aravis: receive the stream with plain sockets, not a packet ring");
-  tool.option("--timeout-margin", arv.timeout_margin_s, "Aravis: grab timeout beyond the exposure, s");
+  tool.option("--timeout-margin", arv.timeout_margin_s,
+              "Aravis: grab timeout beyond the exposure, s");
 
   return tool.run(argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
@@ -100,17 +151,18 @@ int main(int argc, char** argv) {
     const io::Json pdoc = io::read_manifest(patterns_path, "patterns");
     const acquire::PatternSet set = acquire::pattern_set_from_json(pdoc, patterns_path.string());
     const acquire::Pattern& pattern = set.find(pattern_id);
-    const cv::Mat image = load_pattern(patterns_path.parent_path(), pattern, rig.projector.resolution);
+    const cv::Mat image =
+        load_pattern(patterns_path.parent_path(), pattern, rig.projector.resolution);
 
-    acquire::RigDevices dev =
-        acquire::open_rig_devices(rig, capture_seed(tool.standard().seed, pattern_id, capture), arv);
+    RigDevices dev =
+        open_rig_devices(rig, capture_seed(tool.standard().seed, pattern_id, capture), arv);
     if ((!scene.empty() || !truth.empty()) && !dev.virtual_rig)
       throw UsageError("--scene and --truth apply to the virtual rig only",
                        "for real hardware, put the white cover on or take it off by hand");
     if (!truth.empty()) dev.virtual_rig->set_responses(truth);
     if (!scene.empty()) dev.virtual_rig->set_scene(sim::parse_scene_kind(scene));
-    const acquire::RawBracket bracket = acquire::capture_bracket(
-        *dev.camera, *dev.projector, image, pattern_id, b, tool.progress());
+    const acquire::RawBracket bracket = acquire::capture_bracket(*dev.camera, *dev.projector, image,
+                                                                 pattern_id, b, tool.progress());
     acquire::write_raw(out, bracket);
 
     io::Manifest m = tool.manifest("raw/1");
@@ -119,9 +171,9 @@ int main(int argc, char** argv) {
     m.add_input(patterns_path.parent_path() / pattern.file());
     if (dev.virtual_rig && dev.virtual_rig->scene() == sim::SceneKind::kSample)
       m.add_input(dev.virtual_rig->options().scene.responses);
-    m.add_output(out, {bracket.frames.size(), std::size_t(bracket.height()),
-                       std::size_t(bracket.width())},
-                 "uint16");
+    m.add_output(
+        out, {bracket.frames.size(), std::size_t(bracket.height()), std::size_t(bracket.width())},
+        "uint16");
     m["pattern"] = pattern_id;
     m["cfa"] = camera::cfa_name(bracket.cfa);
     m["bit_depth"] = bracket.bit_depth;
