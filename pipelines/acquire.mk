@@ -8,6 +8,7 @@
 #   hdr-merge         -> $(OUT)/hdr/grid-X-Y.exr   black-subtracted, flat-fielded
 #   demosaic          -> $(OUT)/rgb/grid-X-Y.exr
 #   extract-responses -> $(OUT)/responses.h5       white balanced by the white cover's capture
+#   rig-sim responses-error -> $(OUT)/responses-error.json   (COMPARE set) against ground truth
 #
 #   make -f pipelines/acquire.mk RIG=lab.json PROJECTOR=1024x768 ROI=256,128,512,512 -j4
 #   make -f pipelines/acquire.mk RIG=examples/rigs/small.json PROJECTOR=256x192 \
@@ -26,7 +27,8 @@ PIXEL_PITCH ?= 0.1
 # The white cover's albedo (R,G,B or one value): white balance maps its capture to it.
 ALBEDO ?= 0.8
 MEMORY_MB ?= 512
-# Ground-truth responses.h5 of the same grid and K to compare with (the manifest's stats.truth).
+# Ground-truth responses.h5 of the same grid and K to compare with: a comparison step
+# (rig-sim responses-error -> $(OUT)/responses-error.json); extract-responses never reads it.
 COMPARE ?=
 
 # The camera model the responses are fitted to (extract-responses --method invert): the mapping
@@ -40,7 +42,8 @@ extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixe
 $(call keep-params,extract)
 
 .PHONY: responses
-responses: $(OUT)/responses.h5 $(if $(TRUTH),$(OUT)/calib/camera-error.json)
+responses: $(OUT)/responses.h5 $(if $(TRUTH),$(OUT)/calib/camera-error.json) \
+  $(if $(COMPARE),$(OUT)/responses-error.json)
 
 BLACK_RAW := $(foreach n,$(shell seq 1 $(BLACK_CAPTURES)),$(OUT)/raw/black-$(n).h5)
 GRID_RAW := $(foreach p,$(GRID_IDS),$(OUT)/raw/$(p).h5)
@@ -72,9 +75,13 @@ $(foreach p,$(GRID_IDS),$(OUT)/hdr/$(p).exr): $(OUT)/hdr/%.exr: $(OUT)/raw/%.h5 
 	@touch $@
 
 $(OUT)/responses.h5: $(GRID_RGB) $(OUT)/rgb/white.exr $(OUT)/calib/homography.json $(EXTRACT_PSF) \
-    $(PATTERNS) $(PARAMS)/extract.json $(BIN)/extract-responses $(COMPARE)
+    $(PATTERNS) $(PARAMS)/extract.json $(BIN)/extract-responses
 	$(BIN)/extract-responses --params $(PARAMS)/extract.json --patterns $(PATTERNS) \
 	  --homography $(OUT)/calib/homography.json $(if $(EXTRACT_PSF),--psf $(EXTRACT_PSF)) \
-	  --images $(OUT)/rgb --white $(OUT)/rgb/white.exr \
-	  $(if $(COMPARE),--truth $(COMPARE)) -o $@ --overwrite --quiet
+	  --images $(OUT)/rgb --white $(OUT)/rgb/white.exr -o $@ --overwrite --quiet
+	@touch $@
+
+# Virtual rig only: the responses against the ground truth they were measured from.
+$(OUT)/responses-error.json: $(OUT)/responses.h5 $(COMPARE) $(BIN)/rig-sim
+	$(BIN)/rig-sim responses-error $(OUT)/responses.h5 $(COMPARE) -o $@ --overwrite --quiet
 	@touch $@

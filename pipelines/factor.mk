@@ -29,6 +29,8 @@ TRUTH ?=
 HOMOGRAPHY ?=
 PSF_MODEL ?=
 CAMERA_ERROR ?=
+# The measured responses against ground truth (rig-sim responses-error), for the report.
+RESPONSES_ERROR ?=
 
 # cluster: one cluster per basis material of the sample.
 CLUSTERS ?= 1
@@ -119,9 +121,10 @@ EVALS := $(foreach m,$(MODELS),$(FACTOR)/eval/$(m).exr $(if $(TRUTH),$(FACTOR)/e
 report_name = $(if $(filter svdga,$1),svd-ga,$1)
 report_method = --method $(call report_name,$1) $(call model_file,$1) $(FACTOR)/eval/$1.exr $(if $(TRUTH),$(FACTOR)/eval/$1-truth.exr)
 
-$(OUT)/report.json: $(EVALS) $(HOMOGRAPHY) $(PSF_MODEL) $(CAMERA_ERROR) $(RESPONSES) $(BIN)/sss-report
+$(OUT)/report.json: $(EVALS) $(HOMOGRAPHY) $(PSF_MODEL) $(CAMERA_ERROR) $(RESPONSES_ERROR) $(BIN)/sss-report
 	$(BIN)/sss-report $(if $(HOMOGRAPHY),--homography $(HOMOGRAPHY)) $(if $(PSF_MODEL),--psf $(PSF_MODEL)) \
-	  $(if $(CAMERA_ERROR),--camera-error $(CAMERA_ERROR)) --responses $(RESPONSES) \
+	  $(if $(CAMERA_ERROR),--camera-error $(CAMERA_ERROR)) \
+	  $(if $(RESPONSES_ERROR),--responses-error $(RESPONSES_ERROR)) \
 	  $(foreach m,$(MODELS),$(call report_method,$(m))) \
 	  -o $@ --markdown $(OUT)/report.md --overwrite --quiet
 	@touch $@

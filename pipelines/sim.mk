@@ -23,6 +23,7 @@ COMPARE := $(TRUTH)
 HOMOGRAPHY := $(OUT)/calib/homography.json
 PSF_MODEL := $(OUT)/calib/psf.json
 CAMERA_ERROR := $(OUT)/calib/camera-error.json
+RESPONSES_ERROR := $(OUT)/responses-error.json
 
 # The ROI origin is grid point (0, 0) of the truth.
 ROI ?= 256,128,512,512

@@ -146,14 +146,13 @@ io::Json acquisition(const ReportInputs& in) {
     }
   }
   a["camera_model"] = cm;
-  if (!in.responses.empty()) {
-    const io::Json r = manifest_of(in.responses, "responses");
-    const io::Json& stats = field(r, "stats", in.responses);
-    if (stats.contains("truth")) {
-      const io::Json& t = stats["truth"];
-      a["responses_vs_truth"] = {{"median", t.at("median")}, {"p95", t.at("p95")}, {"mean", t.at("mean")},
-                                 {"points", t.at("points")}};
-    }
+  if (!in.responses_error.empty()) {
+    const io::Json r = io::read_manifest(in.responses_error, "responses-error");
+    const io::Json& t = field(r, "error", in.responses_error);
+    a["responses_vs_truth"] = {{"median", field(t, "median", in.responses_error)},
+                               {"p95", field(t, "p95", in.responses_error)},
+                               {"mean", field(t, "mean", in.responses_error)},
+                               {"points", field(t, "points", in.responses_error)}};
   }
   return a;
 }

@@ -5,7 +5,7 @@
 //
 //   acquisition  the estimated camera model (homography-fit's mapping, psf-fit's blur) and
 //                its error against the rig's truth (rig-sim camera), and the measured
-//                responses against ground truth
+//                responses against ground truth (rig-sim responses-error)
 //                (extract-responses --truth): what the virtual rig checks; null fields on a
 //                real rig, where no truth exists.
 //   methods      one entry per factorisation: its size and errors, against the measured
@@ -34,7 +34,7 @@ struct MethodInput {
 
 struct ReportInputs {
   fs::path homography;  // homography.json; empty: no acquisition figures
-  fs::path responses;   // responses.h5 (its manifest beside it); empty: none
+  fs::path responses_error;  // responses-error.json (rig-sim responses-error); empty: none
   std::vector<MethodInput> methods;
   fs::path psf{};           // psf.json (psf-fit); empty: no blur figures
   fs::path camera_error{};  // camera-error.json (rig-sim camera, a virtual rig); empty: none

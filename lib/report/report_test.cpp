@@ -58,12 +58,11 @@ class ReportTest : public test_support::TempDirTest {
 TEST_F(ReportTest, GathersAcquisitionAndMethodFigures) {
   write_json(dir_ / "homography.json",
              {{"schema", "homography/1"}, {"stats", {{"rms_px", 0.2}, {"truth", {{"rms_px", 0.004}, {"max_px", 0.01}}}}}});
-  io::write_file_atomic(dir_ / "responses.h5", "x");
-  write_json(dir_ / "responses.h5.json",
-             {{"schema", "responses/1"},
-              {"stats", {{"truth", {{"median", 0.021}, {"p95", 0.06}, {"mean", 0.03}, {"points", 1024}}}}}});
+  write_json(dir_ / "responses-error.json",
+             {{"schema", "responses-error/1"},
+              {"error", {{"median", 0.021}, {"p95", 0.06}, {"mean", 0.03}, {"points", 1024}}}});
   const fs::path m = model("model-nmf.h5", "model bytes", 16);
-  ReportInputs in{dir_ / "homography.json", dir_ / "responses.h5",
+  ReportInputs in{dir_ / "homography.json", dir_ / "responses-error.json",
                   {{"nmf", m, evaluation("measured", m, 0.03), evaluation("truth", m, 0.05)}}};
   const io::Json r = build_report(in);
   EXPECT_DOUBLE_EQ(r["acquisition"]["homography_rms_px"].get<double>(), 0.004);

@@ -80,10 +80,11 @@ PY
   validate out/calib/camera-error.json
   at_most "$(json out/calib/camera-error.json '.mapping.rms_px')" 0.1
   at_most "$(json out/calib/camera-error.json '.psf.relative_error_centre | fabs')" 0.05
-  # Today's accuracy (camera blur not yet deconvolved): energy within a few per cent, the
-  # per-response error ~45%. Bounds that catch a regression, not the 3% target.
-  at_most "$(json out/responses.h5.json '.stats.truth.energy_median')" 0.05
-  at_most "$(json out/responses.h5.json '.stats.truth.median')" 0.6
+  # At small.json's 1.21 camera pixels per projector pixel: energy within a few per cent, the
+  # per-response error far above the 3% target (docs/extract.md). Bounds that catch a regression.
+  validate out/responses-error.json
+  at_most "$(json out/responses-error.json '.error.energy_median')" 0.05
+  at_most "$(json out/responses-error.json '.error.median')" 0.6
 
   run make -q "${recipe[@]}"
   assert_success
@@ -95,30 +96,33 @@ PY
   [[ $(mtimes) == "$before" ]] || false
 }
 
-@test "after a recalibration only the blur, its check and extract-responses run; a parameter re-runs its steps only" {
+@test "after a recalibration only the blur, extraction and their checks run; a parameter re-runs its steps only" {
   # (a small change: psf-fit refuses a mapping that misses the dots, as a 0.4 px shift does)
   shift_homography out/calib/homography.json 0.05 -0.04
   run make -n "${recipe[@]}"
   assert_success
-  [[ $(grep -c "bin/" <<< "$output") == 3 ]] || false
+  [[ $(grep -c "bin/" <<< "$output") == 4 ]] || false
   assert_output --partial "bin/psf-fit"
   assert_output --partial "bin/rig-sim camera"
   assert_output --partial "bin/extract-responses"
-  changed='^out/\(responses.h5\|calib/homography.json\|calib/psf.json\|calib/camera-error.json\)'
+  assert_output --partial "bin/rig-sim responses-error"
+  changed='^out/\(responses.h5\|responses-error.json\|calib/homography.json\|calib/psf.json\|calib/camera-error.json\)'
   before=$(mtimes | grep -v -e "$changed")
   old=$(sha256sum out/responses.h5)
   run make "${recipe[@]}"
   assert_success
-  [[ $(grep -c "bin/" <<< "$output") == 3 ]] || false
+  [[ $(grep -c "bin/" <<< "$output") == 4 ]] || false
   [[ $(mtimes | grep -v -e "$changed") == "$before" ]] || false
   [[ $(sha256sum out/responses.h5) != "$old" ]] || false
   run make -q "${recipe[@]}"
   assert_success
 
-  # A responses parameter changes only the responses; an HDR one every merge and what follows.
+  # A responses parameter changes only the responses (and their check); an HDR one every merge
+  # and what follows.
   run make "${recipe[@]}" SUPERSAMPLE=2
   assert_success
-  [[ $(grep -c "bin/" <<< "$output") == 1 ]] || false
+  [[ $(grep -c "bin/" <<< "$output") == 2 ]] || false
+  assert_output --partial "bin/rig-sim responses-error"
   [[ $(json out/responses.h5.json '.params.supersample') == 2 ]] || false
   run make -n "${recipe[@]}" SUPERSAMPLE=2 CONFIDENCE=0.98
   assert_success

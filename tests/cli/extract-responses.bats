@@ -46,7 +46,7 @@ extract() {
   assert_success
   assert_output --partial "Usage: extract-responses [OPTIONS]"
   for opt in --patterns --homography --images --kernel-size --supersample --pixel-pitch \
-    --memory-mb --white --reference --gains --truth Examples:; do
+    --memory-mb --white --reference --gains --psf --psf-sigma Examples:; do
     assert_output --partial -- "$opt"
   done
   run extract-responses --version
@@ -84,9 +84,9 @@ extract() {
 
 @test "virtual-rig sample: responses.h5 and manifest, energy close to truth, white from the cover" {
   fixture
-  run extract --white cover/white.exr --reference 0.8 --truth truth.h5 -o r.h5
+  run extract --white cover/white.exr --reference 0.8 -o r.h5
   assert_success
-  assert_line --regexp "^extract-responses: r.h5: 15x15 responses \(K=5\), 225 measured; relative error vs truth: median 0\.[0-9]+"
+  assert_line "extract-responses: r.h5: 15x15 responses (K=5), 225 measured"
   # small.json samples the projector at 1.21 camera pixels per projector pixel: say so.
   assert_line --regexp "^extract-responses: warning: the camera sees 1\.2[0-9] camera pixels per projector pixel"
   validate r.h5.json
@@ -98,13 +98,23 @@ extract() {
   [[ $(json r.h5.json '.roi | join(",")') == "96,64,15,15" ]] || false
   [[ $(json r.h5.json '.white_balance.source') == white ]] || false
   [[ $(json r.h5.json '.stats.valid') == 225 ]] || false
-  # Every grid capture, the white, the truth, the patterns and the homography are inputs.
-  [[ $(json r.h5.json '.inputs | length') == 29 ]] || false
-  # What the library achieves today (lens blur not deconvolved): the energy within a few per
-  # cent, the per-response error about 45%; the bounds catch regressions, not the 3% target.
-  at_most "$(json r.h5.json '.stats.truth.energy_median')" 0.05
-  at_most "$(json r.h5.json '.stats.truth.median')" 0.6
-  [[ $(json r.h5.json '.stats.truth.points') == 225 ]] || false
+  # Every grid capture, the white, the patterns and the homography are inputs; never the truth.
+  [[ $(json r.h5.json '.inputs | length') == 28 ]] || false
+  ! grep -q truth.h5 r.h5.json || false
+  # The comparison step. At small.json's 1.21 camera pixels per projector pixel, without the
+  # blur (no --psf): the energy within a few per cent, the per-response error far above the 3%
+  # target; the bounds catch regressions.
+  run rig-sim responses-error r.h5 truth.h5 -o e.json
+  assert_success
+  assert_output --regexp "^rig-sim responses-error: e.json: relative error vs truth: median 0\.[0-9]+"
+  validate e.json
+  at_most "$(json e.json '.error.energy_median')" 0.05
+  at_most "$(json e.json '.error.median')" 0.6
+  [[ $(json e.json '.error.points') == 225 ]] || false
+  run rig-sim responses-error r.h5 h.json -o e2.json
+  assert_failure 1
+  assert_output --partial "h.json"
+  assert_not_exist e2.json
   # The cover's white, flat-fielded like the grids, reads ~1: the gains are ~the albedo.
   for c in 0 1 2; do
     g=$(json r.h5.json ".white_balance.gains[$c]")
@@ -170,7 +180,7 @@ PY
   run extract --white missing.exr -o r.h5
   assert_failure 1
   assert_output --partial "missing.exr"
-  run extract --truth h.json -o r.h5
+  run extract --psf h.json -o r.h5
   assert_failure 1
   assert_output --partial "h.json"
   assert_not_exist r.h5

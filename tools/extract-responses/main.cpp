@@ -29,8 +29,10 @@ const char* kExamples =
     "      --images rgb --white rgb/white.exr --reference 0.8 -o responses.h5\n"
     "      every grid pattern's capture from rgb/<id>.exr, balanced so the white cover of\n"
     "      albedo 0.8 reads 0.8\n"
-    "  extract-responses ... --gains 1.02,1,1.21 -K 15 --truth truth.h5 -o responses.h5\n"
-    "      gains given by hand; the manifest's stats compare the result with rig-sim truth\n";
+    "  extract-responses ... --gains 1.02,1,1.21 -K 15 -o responses.h5\n"
+    "      gains given by hand\n"
+    "  rig-sim responses-error responses.h5 truth.h5 -o responses-error.json\n"
+    "      on a virtual rig: the result against rig-sim truth (a comparison step)\n";
 
 // "r,g,b" or one value for all three channels; each positive and finite.
 std::array<double, 3> parse_rgb(const std::string& text, const std::string& what) {
@@ -78,7 +80,7 @@ int main(int argc, char** argv) {
                  "each lit projector pixel's K x K window of exit pixels, resampled from the "
                  "camera image through the homography, white balanced.",
                  kExamples);
-  fs::path patterns_path, homography_path, images_dir = "rgb", white_path, truth_path;
+  fs::path patterns_path, homography_path, images_dir = "rgb", white_path;
   std::string reference_text = "1", gains_text;
   int memory_mb = 512;
   responses::ExtractOptions opt;
@@ -98,7 +100,6 @@ int main(int argc, char** argv) {
   auto* reference = tool.option("--reference", reference_text,
                                 "Reference white R,G,B (or one value): the cover's albedo");
   auto* gains = tool.option("--gains", gains_text, "White balance gains R,G,B given by hand");
-  tool.option("--truth", truth_path, "Ground-truth responses.h5 (rig-sim truth) to compare with");
   std::string method = "invert", cfa_text = "auto";
   tool.option("--method", method,
               "invert: fit each response to the camera model (docs/extract.md); resample: the "
@@ -123,7 +124,7 @@ int main(int argc, char** argv) {
     const fs::path out = tool.standard().output;
     const fs::path params = tool.standard().params_file;
     const std::initializer_list<fs::path> inputs = {patterns_path, homography_path, psf_path, white_path,
-                                                    truth_path, params};
+                                                    params};
     io::check_output(out, tool.standard().overwrite, inputs);
     io::check_output(io::manifest_path(out), true, inputs);
     if (white->count() && gains->count())
@@ -187,9 +188,6 @@ int main(int argc, char** argv) {
       opt.white_balance = responses::white_balance_gains(white_mean, ref);
       m.add_input(white_path);
     }
-    // Read the truth before the long extraction: a wrong file fails early.
-    std::unique_ptr<responses::Reader> truth;
-    if (!truth_path.empty()) truth = std::make_unique<responses::Reader>(truth_path);
 
     const responses::Info info = responses::extract_info(set, opt);
     responses::Writer writer(out, info);
@@ -199,7 +197,6 @@ int main(int argc, char** argv) {
     writer.commit();
 
     for (const auto& f : images) m.add_input(f);
-    if (truth) m.add_input(truth_path);
     if (!params.empty()) m.add_input(params);
     m.add_output(out, {std::size_t(info.height), std::size_t(info.width), std::size_t(info.kernel_size),
                        std::size_t(info.kernel_size), 3},
@@ -248,19 +245,9 @@ int main(int argc, char** argv) {
                               {"unconverged", st.unconverged},
                               {"residual_median", st.residual_median},
                               {"native", {st.native[0], st.native[1], st.native[2]}}};
-    std::string line = out.string() + ": " + std::to_string(info.width) + "x" +
+    const std::string line = out.string() + ": " + std::to_string(info.width) + "x" +
                        std::to_string(info.height) + " responses (K=" +
                        std::to_string(info.kernel_size) + "), " + std::to_string(st.valid) + " measured";
-    if (truth) {
-      const responses::Comparison c = responses::compare(check, *truth);
-      m.stats()["truth"] = {{"points", c.points},           {"median", c.median},
-                            {"p95", c.p95},                 {"mean", c.mean},
-                            {"energy_median", c.energy_median}, {"energy_p95", c.energy_p95}};
-      char buf[160];
-      std::snprintf(buf, sizeof buf, "; relative error vs truth: median %.4f, p95 %.4f, mean %.4f",
-                    c.median, c.p95, c.mean);
-      line += buf;
-    }
     m.timing()["seconds"] =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     m.write(io::manifest_path(out));

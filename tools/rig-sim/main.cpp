@@ -13,6 +13,7 @@
 #include "geometry/psf_fit.h"
 #include "sim/camera_truth.h"
 #include "sim/rig.h"
+#include "responses/extract.h"
 #include "sim/truth.h"
 #include "util/error.h"
 
@@ -27,7 +28,8 @@ const char* kUsage =
     "Commands:\n"
     "  truth    write the ground-truth responses.h5 of a material description\n"
     "  camera   compare an estimated camera model (homography.json, psf.json) with a virtual\n"
-    "           rig's truth\n\n"
+    "           rig's truth\n"
+    "  responses-error  compare measured responses with the ground truth they were measured from\n\n"
     "Run 'rig-sim COMMAND --help' for a command's options.\n";
 
 int truth(int argc, char** argv) {
@@ -145,6 +147,44 @@ int camera_error(int argc, char** argv) {
   });
 }
 
+int responses_error(int argc, char** argv) {
+  cli::Tool tool("rig-sim responses-error",
+                 "Compare measured responses (extract-responses) with the ground truth of the same "
+                 "sample, grid and K (rig-sim truth): per response the relative error ||R - R_true|| / "
+                 "||R_true|| over its window, all channels, and per channel the relative error of its "
+                 "energy (sum). A comparison step: measurement tools never read the truth.",
+                 "  rig-sim responses-error responses.h5 truth.h5 -o responses-error.json\n"
+                 "  jq -c .error responses-error.json   # {\"points\":1024,\"median\":0.016,...}\n");
+  fs::path measured_path, truth_path;
+  tool.app().add_option("measured", measured_path, "Measured responses.h5")->required();
+  tool.app().add_option("truth", truth_path, "Ground-truth responses.h5 of the same grid and K")->required();
+  tool.describe_output("Output responses-error.json (responses-error/1)", "responses-error.json");
+  return tool.run(argc, argv, [&] {
+    const fs::path out = tool.standard().output;
+    io::check_output(out, tool.standard().overwrite, {measured_path, truth_path});
+    const responses::Reader measured(measured_path), truth(truth_path);
+    const responses::Comparison c = responses::compare(measured, truth);
+    if (c.points == 0)
+      throw Error("no point is valid in both " + quote(measured_path.string()) + " and " +
+                      quote(truth_path.string()),
+                  "compare responses of the same sample");
+    io::Manifest m = tool.manifest("responses-error/1");
+    m.add_input(measured_path);
+    m.add_input(truth_path);
+    m["error"] = {{"points", c.points},
+                  {"median", c.median},
+                  {"p95", c.p95},
+                  {"mean", c.mean},
+                  {"energy_median", c.energy_median},
+                  {"energy_p95", c.energy_p95}};
+    m.write(out);
+    char line[200];
+    std::snprintf(line, sizeof line, "%s: relative error vs truth: median %.4f, p95 %.4f, mean %.4f over %d points",
+                  out.string().c_str(), c.median, c.p95, c.mean, c.points);
+    tool.note(line);
+  });
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -158,6 +198,7 @@ int main(int argc, char** argv) {
   }
   if (!std::strcmp(argv[1], "truth")) return truth(argc - 1, argv + 1);
   if (!std::strcmp(argv[1], "camera")) return camera_error(argc - 1, argv + 1);
+  if (!std::strcmp(argv[1], "responses-error")) return responses_error(argc - 1, argv + 1);
   std::cerr << "rig-sim: error: unknown command '" << argv[1] << "'; run 'rig-sim --help'\n";
   return 2;
 }

@@ -17,7 +17,8 @@ using namespace tl;
 namespace {
 
 const char* kExamples =
-    "  sss-report --homography calib/homography.json --responses responses.h5 \\\n"
+    "  sss-report --homography calib/homography.json --psf calib/psf.json \\\n"
+    "      --camera-error calib/camera-error.json --responses-error responses-error.json \\\n"
     "      --method nmf model-nmf.h5 eval/nmf.exr eval/nmf-truth.exr \\\n"
     "      --method svd-ga model-svdga.h5 eval/svdga.exr eval/svdga-truth.exr \\\n"
     "      -o report.json --markdown report.md\n"
@@ -41,8 +42,8 @@ int main(int argc, char** argv) {
   tool.option("--psf", in.psf, "psf.json (psf-fit): the estimated blur");
   tool.option("--camera-error", in.camera_error,
               "camera-error.json (rig-sim camera, a virtual rig): the camera model's error vs truth");
-  tool.option("--responses", in.responses,
-              "Measured responses.h5 (extracted with --truth on a virtual rig for the error vs truth)");
+  tool.option("--responses-error", in.responses_error,
+              "responses-error.json (rig-sim responses-error, a virtual rig): the measured responses vs truth");
   tool.app()
       .add_option("--method", methods,
                   "NAME MODEL EVAL [EVAL_TRUTH]: a factorisation, its sss-eval output against the "
@@ -53,8 +54,8 @@ int main(int argc, char** argv) {
 
   return tool.run(argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
-    if (in.homography.empty() && in.responses.empty() && methods.empty())
-      throw UsageError("nothing to report", "pass --homography, --responses or --method");
+    if (in.homography.empty() && in.responses_error.empty() && methods.empty())
+      throw UsageError("nothing to report", "pass --homography, --responses-error or --method");
     for (const auto& m : methods) {
       if (m.size() < 3 || m.size() > 4)
         throw UsageError("--method takes NAME MODEL EVAL [EVAL_TRUTH], got " + std::to_string(m.size()) +
@@ -63,7 +64,7 @@ int main(int argc, char** argv) {
       in.methods.push_back({m[0], m[1], m[2], m.size() > 3 ? fs::path(m[3]) : fs::path()});
     }
     std::vector<fs::path> inputs;
-    for (const fs::path& p : {in.homography, in.psf, in.camera_error, in.responses})
+    for (const fs::path& p : {in.homography, in.psf, in.camera_error, in.responses_error})
       if (!p.empty()) inputs.push_back(p);
     for (const auto& m : in.methods) {
       inputs.push_back(m.model);
