@@ -7,18 +7,12 @@
 #include "acquire/raw.h"
 #include "io/h5.h"
 #include "util/error.h"
+#include "util/format.h"
 
 namespace tl::hdr {
 namespace {
 
 constexpr const char* kSchema = "black/1";
-
-// "0.99", "2", "1e-05": values in messages as people write them.
-std::string fmt(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 std::string size_text(int w, int h) {
   return std::to_string(w) + "x" + std::to_string(h);
@@ -187,7 +181,7 @@ BlackLevel read_black(const fs::path& path) {
 
 double confidence_z(double confidence) {
   if (!(confidence > 0 && confidence < 1))
-    throw Error("the confidence must lie strictly between 0 and 1, got " + fmt(confidence),
+    throw Error("the confidence must lie strictly between 0 and 1, got " + format_number(confidence),
                 "use e.g. 0.99 for the paper's 99% limit");
   // Bisection on the normal CDF: slower than a rational approximation but exact to the last
   // bit that erfc gives, and the same on every platform.

@@ -4,25 +4,15 @@
 #include <cstdio>
 
 #include "util/error.h"
+#include "util/format.h"
 
 namespace tl::hdr {
-namespace {
-
-// "0.99", "2", "1e-05": values in messages as people write them.
-std::string fmt(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
-
-}  // namespace
-
 bool FlatOptions::IsValid(std::string* error) const {
   if (!(min_relative > 0 && min_relative < 1)) {
     *error =
         "the smallest usable flat level must lie strictly between 0 and 1 (of the "
         "colour's mean), got " +
-        fmt(min_relative);
+        format_number(min_relative);
     return false;
   }
   return true;

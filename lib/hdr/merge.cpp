@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "util/error.h"
+#include "util/format.h"
 
 namespace tl::hdr {
 namespace {
@@ -79,12 +80,6 @@ struct Bracket {
   int distinct = 0;  // different exposures
 };
 
-std::string fmt(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
-
 Bracket prepare(const acquire::RawBracket& b, int saturation, std::string_view source) {
   const std::string name(source);
   if (std::string why; !b.IsValid(&why)) throw Error(name + ": " + why, "re-capture the bracket");
@@ -109,7 +104,7 @@ Bracket prepare(const acquire::RawBracket& b, int saturation, std::string_view s
   k.distinct = static_cast<int>(std::unique(sorted.begin(), sorted.end()) - sorted.begin());
   if (k.distinct < 2)
     throw Error("a bracket needs at least 2 exposures to fit a slope; every frame of " + name +
-                    " has the exposure " + fmt(sorted.front()) + " s",
+                    " has the exposure " + format_number(sorted.front()) + " s",
                 "capture it again with two or more different exposure times");
   k.t_min = sorted.front();
   k.t_max = sorted[k.distinct - 1];
@@ -182,7 +177,7 @@ std::size_t count_saturated(const Bracket& k) {
 
 [[noreturn]] void throw_all_saturated(const Bracket& k, std::string_view source) {
   throw Error("every pixel of " + std::string(source) +
-                  " is saturated even at the shortest exposure (" + fmt(k.t_min) + " s)",
+                  " is saturated even at the shortest exposure (" + format_number(k.t_min) + " s)",
               "lower the exposure or the projector's brightness");
 }
 
@@ -230,11 +225,11 @@ bool MergeOptions::IsValid(std::string* error) const {
     return false;
   }
   if (noise_floor != -1 && !(noise_floor >= 0 && std::isfinite(noise_floor))) {
-    *error = "the noise floor must be >= 0 DN (or -1 for the default), got " + fmt(noise_floor);
+    *error = "the noise floor must be >= 0 DN (or -1 for the default), got " + format_number(noise_floor);
     return false;
   }
   if (pedestal != -1 && !(pedestal >= 0 && std::isfinite(pedestal))) {
-    *error = "the pedestal must be >= 0 DN (or -1 to estimate it), got " + fmt(pedestal);
+    *error = "the pedestal must be >= 0 DN (or -1 to estimate it), got " + format_number(pedestal);
     return false;
   }
   return true;
@@ -271,7 +266,7 @@ MergeStats merge_bracket(const acquire::RawBracket& b, const MergeOptions& opt, 
     st.pedestal_estimated = false;
   }
   if (st.pedestal >= st.saturation)
-    throw Error("the pedestal of " + std::string(source) + " (" + fmt(st.pedestal) +
+    throw Error("the pedestal of " + std::string(source) + " (" + format_number(st.pedestal) +
                     " DN) is not below the saturation threshold (" + std::to_string(st.saturation) +
                     " DN)",
                 "check the pedestal and saturation settings");

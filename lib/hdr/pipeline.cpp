@@ -6,23 +6,13 @@
 
 #include "acquire/raw.h"
 #include "util/error.h"
+#include "util/format.h"
 
 namespace tl::hdr {
-namespace {
-
-// "0.99", "2", "1e-05": values in messages as people write them.
-std::string fmt(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
-
-}  // namespace
-
 bool HdrMergeOptions::IsValid(std::string* error) const {
   if (!merge.IsValid(error) || !flat.IsValid(error)) return false;
   if (!(confidence > 0.5 && confidence < 1)) {
-    *error = "the confidence of the black rule must lie between 0.5 and 1, got " + fmt(confidence);
+    *error = "the confidence of the black rule must lie between 0.5 and 1, got " + format_number(confidence);
     return false;
   }
   return true;

@@ -13,6 +13,7 @@
 #include "io/manifest.h"
 #include "render/relight.h"
 #include "util/error.h"
+#include "util/format.h"
 
 namespace fs = std::filesystem;
 using namespace tl;
@@ -26,12 +27,6 @@ const char* kExamples =
     "      Figure 1); the relative error goes to stderr and the manifest\n"
     "  relight model-nmf.h5 texture.exr --fit resize -o lo.exr\n"
     "      a texture of any size, scaled onto the sample grid\n";
-
-std::string number(double v) {
-  char buf[32];
-  std::snprintf(buf, sizeof buf, "%.6g", v);
-  return buf;
-}
 
 }  // namespace
 
@@ -122,7 +117,7 @@ int main(int argc, char** argv) {
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     m.write(io::manifest_path(out));
     if (cmp)
-      tool.note("relative error " + number(cmp->relative_error) + " (RMSE " + number(cmp->rmse) +
+      tool.note("relative error " + format_number(cmp->relative_error) + " (RMSE " + format_number(cmp->rmse) +
                 ") against " + compare_path.string());
     else
       tool.note(model->method() + " relit in " + out.string());
