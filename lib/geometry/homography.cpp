@@ -437,7 +437,9 @@ HomographyFit fit_homography(const std::vector<PatternMatch>& matches, Size proj
   fit.rms_px = std::sqrt(sum / double(in.size()));
   if (std::string bad; !fit.mapping.distortion.IsValid(&bad))
     throw Error("the fitted lens distortion is out of range (" + bad + ")",
-                "check that the captures show the dot patterns on a flat white cover, or fit with --lens none");
+                "the dots must cover the frame for the lens's higher terms to show (project them over "
+                "the whole projector, or aim it at more of the frame); check that the captures show the "
+                "dot patterns on a flat white cover; or fit fewer terms with --lens radial or none");
   if (!(fit.rms_px <= opt.max_rms_px)) {
     char b[200];
     std::snprintf(b, sizeof b, "the mapping fits the dots with an RMS residual of %.3f px, above the %.3g px a "

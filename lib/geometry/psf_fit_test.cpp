@@ -28,21 +28,37 @@ sim::RigOptions realistic() {
   return sim::read_rig(source_dir() / "examples/rigs/realistic.json");
 }
 
-acquire::PatternSet dot_patterns(const sim::RigOptions& rig) {
-  acquire::PatternOptions opt;
-  opt.projector = rig.projector.resolution;
-  opt.spacing = 15;
-  opt.dot_spacing = 16;
-  opt.dot_shifts = 2;
-  return acquire::plan_patterns(opt);
-}
-
 std::vector<const acquire::Pattern*> dots_of(const acquire::PatternSet& set) {
   std::vector<const acquire::Pattern*> out;
   for (const auto& p : set.patterns)
     if (p.kind == acquire::PatternKind::kDots) out.push_back(&p);
   return out;
 }
+
+acquire::PatternSet dot_patterns(const sim::RigOptions& rig, Rect dot_roi = {}, int spacing = 16,
+                                 int shifts = 2) {
+  acquire::PatternOptions opt;
+  opt.projector = rig.projector.resolution;
+  opt.spacing = 15;
+  opt.dot_roi = dot_roi;
+  opt.dot_spacing = spacing;
+  opt.dot_shifts = shifts;
+  return acquire::plan_patterns(opt);
+}
+
+// The dots of every dots pattern of `set` matched in the rig's noise-free images.
+std::vector<PatternMatch> matched_dots(const sim::RigOptions& opt, const acquire::PatternSet& set) {
+  sim::VirtualRig rig(opt, 1);
+  std::vector<PatternMatch> matches;
+  for (const acquire::Pattern* p : dots_of(set)) {
+    rig.show(acquire::render_pattern(set, *p));
+    cv::Mat y;
+    cv::extractChannel(rig.camera_radiance(), y, 1);
+    matches.push_back(match_dots(*p, y));
+  }
+  return matches;
+}
+
 
 // The flat-fielded mosaic of one pattern on the cover, noise-free: the pattern's own light over
 // the white's, per pixel (what hdr-merge --black --flat gives up to a colour's scale).
@@ -142,15 +158,7 @@ TEST(PsfFit, ACaptureWithoutDotsOrTooFewDotsIsAClearError) {
 
 TEST(PsfFit, TheMappingWithTheLensBeatsAPinholeOnADistortedRig) {
   const sim::RigOptions opt = realistic();
-  const acquire::PatternSet set = dot_patterns(opt);
-  sim::VirtualRig rig(opt, 1);
-  std::vector<PatternMatch> matches;
-  for (const acquire::Pattern* p : dots_of(set)) {
-    rig.show(acquire::render_pattern(set, *p));
-    cv::Mat y;
-    cv::extractChannel(rig.camera_radiance(), y, 1);
-    matches.push_back(match_dots(*p, y));
-  }
+  const std::vector<PatternMatch> matches = matched_dots(opt, dot_patterns(opt));
   const Rect roi{0, 0, 104, 80};
   FitOptions lens;
   const HomographyFit with =
@@ -173,6 +181,24 @@ TEST(PsfFit, TheMappingWithTheLensBeatsAPinholeOnADistortedRig) {
   EXPECT_NEAR(with.mapping.distortion.k1, opt.camera.distortion.k1, 0.02);
   // The pinhole's own residual shows that it does not fit.
   EXPECT_GT(without.rms_px, 5 * with.rms_px);
+}
+
+TEST(PsfFit, DotsInASmallPartOfTheFrameAreRefusedWhenTheLensRunsOff) {
+  // The camera sees the projector at 1.2 camera pixels per projector pixel and the dots cover
+  // its middle only (normalised radius below 0.15), where k2 r^4 does not show: the fit says so
+  // and what to do rather than keep a lens that bends the unseen frame arbitrarily.
+  sim::RigOptions opt = realistic();
+  opt.geometry.scale = 1.2;
+  const Rect middle{16, 8, 72, 64};
+  opt.geometry.roi = middle;
+  const std::vector<PatternMatch> matches = matched_dots(opt, dot_patterns(opt, middle, 13, 4));
+  try {
+    fit_homography(matches, opt.projector.resolution, opt.camera.resolution);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("distortion is out of range"), std::string::npos) << e.what();
+    EXPECT_NE(e.message().find("cover the frame"), std::string::npos) << e.message();
+  }
 }
 
 }  // namespace
