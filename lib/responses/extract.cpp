@@ -586,12 +586,13 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
 }
 
 std::string sampling_expectation(double density) {
-  // docs/extract.md, "What it reaches": marble, K = 15, the rig's blur given to the inversion
+  // docs/extract.md, "What a rig needs" (scripts/sampling-study.sh): marble, K = 15,
+  // realistic.json's lens and PSF with a sharp projector, the camera model estimated blind
   // (density: camera pixels per projector pixel, area; median error per response).
   struct Row {
     double density, median;
   };
-  static constexpr Row kStudy[] = {{1.21, 0.135}, {2.89, 0.060}, {6.25, 0.019}};
+  static constexpr Row kStudy[] = {{1.44, 0.103}, {2.25, 0.074}, {3.99, 0.041}, {6.24, 0.016}, {7.55, 0.014}};
   const Row* best = &kStudy[0];
   for (const Row& r : kStudy)
     if (std::fabs(std::log(r.density / density)) < std::fabs(std::log(best->density / density))) best = &r;

@@ -156,12 +156,12 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
                                const Progress& progress = {});
 
 // The sampling below which the calibration warns (camera pixels per projector pixel, area):
-// there red and blue have less than one sample per unknown, and the inversion missed a 3%
-// median error per response on the virtual rig's marble (docs/extract.md).
-constexpr double kCoarseSampling = 4.0;
+// scripts/sampling-study.sh measured the marble's median error per response, with the
+// estimated camera model, at 4.1% at 4.0 and 1.6% at 6.2; 3% lies near 5 (docs/extract.md).
+constexpr double kCoarseSampling = 5.0;
 
 // What the sampling study of docs/extract.md measured nearest to `density` (camera pixels per
-// projector pixel, area), as a phrase for messages: "marble, K = 15: 13.5% median at 1.46".
+// projector pixel, area), as a phrase for messages: "marble, K = 15: 10.3% median at 1.44".
 std::string sampling_expectation(double density);
 
 struct Comparison {

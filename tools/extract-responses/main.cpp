@@ -166,8 +166,8 @@ int main(int argc, char** argv) {
     if (blur_unknown)
       tool.note("note: no --psf given; the inversion models the pixel box alone (run psf-fit on the dot "
                 "captures for the system's blur)");
-    // What the calibration says about the rig's sampling (docs/extract.md): below 4 camera
-    // pixels per projector pixel (area) red and blue have less than one sample per unknown.
+    // What the calibration says about the rig's sampling (docs/extract.md, "What a rig needs"):
+    // below about 5 camera pixels per projector pixel (area) the 3% median is out of reach.
     const double density = cal.density({set.roi.x + set.roi.w / 2.0, set.roi.y + set.roi.h / 2.0});
     if (opt.invert && density < responses::kCoarseSampling) {
       char b[300];
