@@ -36,6 +36,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <map>
+#include <string>
+#include <unistd.h>
 
 #include "acquire/bracket.h"
 #include "acquire/patterns.h"
@@ -86,7 +88,10 @@ void report(const std::string& what, const Errors& e) {
 class FrontEnd : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
-    dir_ = new fs::path(fs::path(::testing::TempDir()) / "hdr_front_end");
+    // One folder per process: CTest runs each test of the suite as a process of its own, in
+    // parallel, and a shared folder would have one's set-up write the truth another is reading
+    // (and one's tear-down remove it).
+    dir_ = new fs::path(fs::path(::testing::TempDir()) / ("hdr_front_end-" + std::to_string(::getpid())));
     fs::create_directories(*dir_);
     sim::RigOptions o = sim::read_rig(source_dir() / "examples/rigs/small.json");
     o.camera.bit_depth = 12;
