@@ -37,8 +37,11 @@ COMPARE ?=
 EXTRACT_METHOD ?= invert
 PSF_SIGMA ?=
 EXTRACT_PSF := $(if $(PSF_SIGMA),,$(OUT)/calib/psf.json)
+# What the light a defocused projector spreads past the ROI's edge lands on (extract-responses
+# --beyond-roi): sample (the sample goes on past the ROI) or nothing (it ends at the ROI's edge).
+BEYOND_ROI ?= sample
 
-extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixel-pitch": $(PIXEL_PITCH), "reference": "$(ALBEDO)", "memory-mb": $(MEMORY_MB), "method": "$(EXTRACT_METHOD)"$(if $(PSF_SIGMA),$(comma) "psf-sigma": $(PSF_SIGMA))}
+extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixel-pitch": $(PIXEL_PITCH), "reference": "$(ALBEDO)", "memory-mb": $(MEMORY_MB), "method": "$(EXTRACT_METHOD)", "beyond-roi": "$(BEYOND_ROI)"$(if $(PSF_SIGMA),$(comma) "psf-sigma": $(PSF_SIGMA))}
 $(call keep-params,extract)
 
 .PHONY: responses

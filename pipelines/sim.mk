@@ -26,6 +26,9 @@ CAMERA_ERROR := $(OUT)/calib/camera-error.json
 RESPONSES_ERROR := $(OUT)/responses-error.json
 
 # The ROI origin is grid point (0, 0) of the truth.
+# The virtual sample is the ROI's size, on black (docs/rig.md): the light a defocused projector
+# spreads past its edge enters nothing. A fact of the scene, as the ROI is, not of the optics.
+BEYOND_ROI ?= nothing
 ROI ?= 256,128,512,512
 truth_params = {"preset": "$(PRESET)", "origin": "$(word 1,$(subst $(comma), ,$(ROI))),$(word 2,$(subst $(comma), ,$(ROI)))"}
 $(call keep-params,truth)

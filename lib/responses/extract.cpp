@@ -100,7 +100,7 @@ struct SolveResult {
 class Inverter {
  public:
   Inverter(const geometry::Calibration& cal, const ExtractOptions& opt)
-      : cal_(cal), opt_(opt), optics_(cal, opt.psf, opt.defocus_px) {
+      : cal_(cal), opt_(opt), optics_(cal, opt.psf, 0) {
     // Camera pixels per projector pixel (J, at the projector's centre: a rig's tilt and the
     // lens change it by a few per cent across the image), times each channel's share of the
     // mosaic: its own samples per unknown.
@@ -397,8 +397,6 @@ bool ExtractOptions::IsValid(std::string* error) const {
     return fail("supersample must be in 1..16, got " + std::to_string(supersample));
   if (!(pixel_pitch_mm > 0)) return fail("the pixel pitch must be positive");
   if (std::string why; !psf.IsValid(&why)) return fail(why);
-  if (!(defocus_px >= 0) || defocus_px > 5)
-    return fail("the projector defocus must be in 0..5 projector pixels, got " + std::to_string(defocus_px));
   if (margin < 0 || margin > 8) return fail("the margin must be in 0..8, got " + std::to_string(margin));
   if (!(tikhonov >= 0) || !std::isfinite(tikhonov))
     return fail("the Tikhonov weight must be non-negative and finite");

@@ -92,13 +92,13 @@ struct ExtractOptions {
   std::array<double, 3> white_balance{1, 1, 1};
   double pixel_pitch_mm = 0.1;
   std::size_t memory_budget = std::size_t(512) << 20;  // bytes of buffered output rows
-  // The camera model of the inversion (above): the system's point spread (camera/psf.h, as
-  // psf-fit estimates it from the dot captures; all zero: the pixel box only) and the
-  // projector's defocus in projector pixels. The mapping is the calibration's. invert = false
-  // gives the plain resampled values.
+  // The camera model of the inversion (above): the camera's point spread (camera/psf.h, as
+  // psf-fit estimates it from the dot captures; all zero: the pixel box only). The mapping is
+  // the calibration's. The projector's defocus acts on the light's way in, not on the exit
+  // radiance the camera sees: responses/defocus.h undoes it afterwards, across points.
+  // invert = false gives the plain resampled values.
   bool invert = true;
   camera::Psf psf;
-  double defocus_px = 0;
   // The mosaic the images were demosaiced from (the EXR's `cfa`): a channel whose own samples
   // number at least native_density per unknown (J times its share of the mosaic, J = camera
   // pixels per projector pixel) is fitted to the pixels that measured it, not to the

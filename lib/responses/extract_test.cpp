@@ -44,7 +44,6 @@ Figures extract(const std::string& material, double scale = 0) {
   ExtractOptions opt;
   opt.kernel_size = 15;
   opt.psf = s.rig.camera.psf();
-  opt.defocus_px = s.rig.projector.defocus_px;
   opt.cfa = s.rig.camera.cfa;
   Figures f;
   f.inverted = fixture::extract_and_compare(s, opt, &f.stats);

@@ -13,8 +13,10 @@
 #include "cli/tool.h"
 #include "geometry/homography.h"
 #include "geometry/psf_fit.h"
+#include "io/atomic.h"
 #include "io/exr.h"
 #include "io/manifest.h"
+#include "responses/defocus.h"
 #include "responses/extract.h"
 #include "responses/responses.h"
 #include "util/error.h"
@@ -84,6 +86,7 @@ int main(int argc, char** argv) {
   std::string reference_text = "1", gains_text;
   int memory_mb = 512;
   responses::ExtractOptions opt;
+  responses::DefocusOptions defocus;
   tool.describe_output("Output responses.h5 (responses/1; a manifest is written beside it as .json)");
   tool.option("--patterns", patterns_path, "The pattern set's patterns.json")->required();
   tool.option("--homography", homography_path, "homography.json from homography-fit")->required();
@@ -113,6 +116,17 @@ int main(int argc, char** argv) {
   tool.option("--psf-sigma", psf_sigma,
               "Override: a single Gaussian of this sigma in camera pixels instead of --psf's model "
               "(0: the pixel box only)");
+  std::string defocus_mode = "undo";
+  tool.option("--defocus", defocus_mode,
+              "undo: take --psf's projector defocus out of the responses (the light that entered "
+              "beside each lit point, carried by its neighbours' responses: docs/extract.md); "
+              "keep: leave it in")
+      ->check(CLI::IsMember({"undo", "keep"}));
+  std::string beyond_text = "sample";
+  tool.option("--beyond-roi", beyond_text,
+              "What the defocused light past the ROI's edge lands on: sample (the sample goes "
+              "on past the ROI) or nothing (the sample ends at the ROI's edge)")
+      ->check(CLI::IsMember({"sample", "nothing"}));
   tool.option("--cfa", cfa_text,
               "Mosaic layout the captures were demosaiced from (auto: their source_cfa attribute)");
   tool.option("--tikhonov", opt.tikhonov, "Regularisation weight of the inversion, relative");
@@ -134,6 +148,8 @@ int main(int argc, char** argv) {
     const std::array<double, 3> ref = parse_rgb(reference_text, "--reference");
     if (gains->count()) opt.white_balance = parse_rgb(gains_text, "--gains");
     opt.memory_budget = std::size_t(memory_mb) << 20;
+    defocus.memory_budget = opt.memory_budget;
+    defocus.beyond_grid = beyond_text == "nothing" ? responses::BeyondGrid::kNothing : responses::BeyondGrid::kSample;
 
     const acquire::PatternSet set = acquire::pattern_set_from_json(
         io::read_manifest(patterns_path, "patterns"), patterns_path.string());
@@ -143,7 +159,7 @@ int main(int argc, char** argv) {
     if (!psf_path.empty()) {
       const geometry::PsfModel model = geometry::read_psf_model(psf_path);
       opt.psf = model.psf;
-      opt.defocus_px = model.defocus_px;
+      defocus.defocus_px = model.defocus_px;
     } else if (psf_sigma >= 0) {
       opt.psf = camera::Psf{psf_sigma, 0, 0, 0};
     }
@@ -190,11 +206,28 @@ int main(int argc, char** argv) {
     }
 
     const responses::Info info = responses::extract_info(set, opt);
-    responses::Writer writer(out, info);
-    const responses::ExtractStats st = responses::extract_responses(
-        set, cal, [&](const acquire::Pattern& p) { return exr::read(images_dir / (p.id + ".exr")); },
-        writer, opt, tool.progress());
-    writer.commit();
+    // With a defocus to undo, the camera-side result goes to a scratch file beside the output
+    // (removed when done) and the correction, which needs neighbouring rows, streams it into place.
+    const bool undo = defocus_mode == "undo" && defocus.defocus_px > 0;
+    const auto images_of = [&](const acquire::Pattern& p) { return exr::read(images_dir / (p.id + ".exr")); };
+    responses::ExtractStats st;
+    responses::DefocusStats ds;
+    if (undo) {
+      io::AtomicFile scratch(out);
+      {
+        responses::Writer staged(scratch.temp_path(), info);
+        st = responses::extract_responses(set, cal, images_of, staged, opt, scaled(tool.progress(), 0, 0.9));
+        staged.commit();
+      }
+      const responses::Reader staged(scratch.temp_path());
+      responses::Writer writer(out, info);
+      ds = responses::undo_input_defocus(staged, writer, defocus, scaled(tool.progress(), 0.9, 1));
+      writer.commit();
+    } else {
+      responses::Writer writer(out, info);
+      st = responses::extract_responses(set, cal, images_of, writer, opt, tool.progress());
+      writer.commit();
+    }
 
     for (const auto& f : images) m.add_input(f);
     if (!params.empty()) m.add_input(params);
@@ -234,11 +267,14 @@ int main(int argc, char** argv) {
                  {"energy_mean", n ? esum / double(n) : 0.0},
                  {"energy_max", emax}};
     io::Json blur;
-    geometry::to_json(geometry::PsfModel{opt.psf, opt.defocus_px}, blur);
+    geometry::to_json(geometry::PsfModel{opt.psf, defocus.defocus_px}, blur);
+    m.stats()["defocus"] = {{"defocus_px", blur["defocus_px"]},
+                            {"undone", undo},
+                            {"spectrum_min", ds.spectrum_min},
+                            {"clipped", ds.clipped}};
     m.stats()["inversion"] = {{"method", method},
                               {"camera_px_per_projector_px", density},
                               {"psf", blur["psf"]},
-                              {"defocus_px", blur["defocus_px"]},
                               {"cfa", camera::cfa_name(opt.cfa)},
                               {"iterations_mean", st.iterations_mean},
                               {"iterations_max", st.iterations_max},
