@@ -1,18 +1,22 @@
 #!/usr/bin/env bats
-# pipelines/acquire.mk (and calibrate.mk, which it includes) on the small virtual rig: the
-# whole chain from pattern parameters to responses.h5, checked against rig-sim truth; then
+# pipelines/acquire.mk (and calibrate.mk, which it includes) on the realistic virtual rig
+# (lens distortion, a PSF with a halo that widens towards the corners, a defocused projector,
+# black leak, gamma): the whole chain from pattern parameters to responses.h5, measured with
+# nothing from the rig file and checked against rig-sim truth by the comparison steps; then
 # what make re-runs after a recalibration, a changed parameter, and nothing changed.
 
 load test_helper
 
-# A 15 x 15 checkerboard sample (K = 5) at projector (96, 64), spacing 5 (25 grid patterns),
-# 2 dot patterns, 2 black captures per scene, no settling. The recipe runs once for the file
-# (in run/); each test works on a copy that keeps the mtimes.
+# A 15 x 15 checkerboard sample (K = 5) at projector (44, 32), spacing 5 (25 grid patterns),
+# 2 dot patterns, 2 black captures per scene, no settling. The virtual sample is the ROI's
+# size on black, which the recipe is told as a user would say where their sample ends
+# (BEYOND_ROI). The recipe runs once for the file (in run/); each test works on a copy that
+# keeps the mtimes.
 recipe_args() {
   recipe=(-f "$TL_SOURCE_DIR/pipelines/acquire.mk" BIN="$TL_BIN" OUT=out
-    RIG="$TL_SOURCE_DIR/examples/rigs/small.json" PROJECTOR=256x192 ROI=96,64,15,15
-    DOT_ROI=0,0,256,192 DOT_SPACING=24 DOT_SHIFTS=2 SPACING=5 KERNEL=5 BLACK_CAPTURES=2
-    SETTLE=0 TRUTH=truth.h5 COMPARE=truth.h5)
+    RIG="$TL_SOURCE_DIR/examples/rigs/realistic.json" PROJECTOR=104x80 ROI=44,32,15,15
+    DOT_ROI=0,0,104,80 DOT_SPACING=16 DOT_SHIFTS=2 SPACING=5 KERNEL=5 BLACK_CAPTURES=2
+    SETTLE=0 BEYOND_ROI=nothing TRUTH=truth.h5 COMPARE=truth.h5)
 }
 
 setup_file() {
@@ -21,7 +25,7 @@ setup_file() {
   mkdir -p "$BATS_FILE_TMPDIR/run" && cd "$BATS_FILE_TMPDIR/run" || return 1
   jq '.grid = {"width": 15, "height": 15, "pixel_pitch_mm": 0.5} | .kernel_size = 5 | del(.presets)' \
     "$TL_SOURCE_DIR/examples/materials/checker4.json" > material.json
-  rig-sim truth material.json --origin 96,64 -o truth.h5 --quiet
+  rig-sim truth material.json --origin 44,32 -o truth.h5 --quiet
   recipe_args
   make "${recipe[@]}" -j2 > make.log 2>&1 || { cat make.log; return 1; }
 }
@@ -74,17 +78,20 @@ PY
   [[ $(json out/responses.h5.json '.grid | join(",")') == "15,15" ]] || false
   [[ $(json out/responses.h5.json '.stats.valid') == 225 ]] || false
   [[ $(json out/responses.h5.json '.white_balance.source') == white ]] || false
-  at_most "$(tl-rig-capture check-homography --rig "$TL_SOURCE_DIR/examples/rigs/small.json" \
-    out/calib/homography.json)" 0.1
-  # The comparison step agrees, and the blur comes out of the dots within 5% of the truth.
+  # The comparison steps: the mapping (homography and lens) against the true distorted one
+  # over the ROI, the blur's width against the truth's, the responses against ground truth;
+  # the issue's targets (RMS < 0.05 px, max < 0.2 px; width within 5%; median < 3%, p95 < 8%).
   validate out/calib/camera-error.json
-  at_most "$(json out/calib/camera-error.json '.mapping.rms_px')" 0.1
+  at_most "$(json out/calib/camera-error.json '.mapping.rms_px')" 0.05
+  at_most "$(json out/calib/camera-error.json '.mapping.max_px')" 0.2
   at_most "$(json out/calib/camera-error.json '.psf.relative_error_centre | fabs')" 0.05
-  # At small.json's 1.21 camera pixels per projector pixel: energy within a few per cent, the
-  # per-response error far above the 3% target (docs/extract.md). Bounds that catch a regression.
+  at_most "$(json out/calib/camera-error.json '.psf.relative_error_corner | fabs')" 0.05
   validate out/responses-error.json
+  jq -c .error out/responses-error.json >&3
   at_most "$(json out/responses-error.json '.error.energy_median')" 0.05
-  at_most "$(json out/responses-error.json '.error.median')" 0.6
+  at_most "$(json out/responses-error.json '.error.median')" 0.03
+  at_most "$(json out/responses-error.json '.error.p95')" 0.08
+  [[ $(json out/responses.h5.json '.stats.defocus.undone') == true ]] || false
 
   run make -q "${recipe[@]}"
   assert_success

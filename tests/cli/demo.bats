@@ -46,13 +46,15 @@ mtimes() {
   nmf_avg=$(jq -r '.methods[] | select(.name == "nmf") | .rel_error.avg' $r)
   echo "responses vs truth median $median, nmf average relative error $nmf_avg" >&3
   at_most "$(jq -r '.acquisition.homography_rms_px' $r)" 0.1
-  # examples/rigs/realistic.json, measured blind: the issue's 3% median is missed (3.3%, p95
-  # 12%; docs/extract.md): the projector's defocus blurs the light before it enters the veined
-  # marble, which the exit-side camera model cannot undo at the veins (1.6% / 2.3% with the
-  # defocus off). A bound that catches a regression, not the target.
-  at_most "$median" 0.04
+  # examples/rigs/realistic.json, measured blind, against the issue's targets (docs/extract.md:
+  # 2.1% / 2.9%): responses median < 3%, p95 < 8%; mapping RMS < 0.05 px, max < 0.2 px over
+  # the ROI; the blur's width within 5%.
+  at_most "$median" 0.03
+  at_most "$(jq -r '.acquisition.responses_vs_truth.p95' $r)" 0.08
   at_most "$(jq -r '.acquisition.camera_model.mapping_rms_px' $r)" 0.05
+  at_most "$(jq -r '.acquisition.camera_model.mapping_max_px' $r)" 0.2
   at_most "$(jq -r '.acquisition.camera_model.psf_width_error_centre | fabs' $r)" 0.05
+  at_most "$(jq -r '.acquisition.camera_model.psf_width_error_corner | fabs' $r)" 0.05
   at_most "$nmf_avg" 0.05
   [[ -s out/report.md ]] || false
 

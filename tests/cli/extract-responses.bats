@@ -74,7 +74,8 @@ extract() {
   run extract -K 4 -o r.h5
   assert_failure 2
   assert_output --partial "odd"
-  for bad in "-K x" "--supersample 0" "--pixel-pitch 0" "--memory-mb 0" "--bogus"; do
+  for bad in "-K x" "--supersample 0" "--pixel-pitch 0" "--memory-mb 0" "--bogus" "--defocus x" \
+    "--beyond-roi x"; do
     run extract $bad -o r.h5
     assert_failure 2
     assert_output --regexp "^extract-responses: error: "
@@ -121,6 +122,39 @@ extract() {
     at_most "$g" 0.9
     at_most 0.7 "$g"
   done
+}
+
+@test "a projector defocus in psf.json is undone across points, leaving no scratch file" {
+  fixture
+  # Camera models by hand: the fields extract-responses reads (not whole psf-fit manifests,
+  # so named .psf, out of the manifest check).
+  psf() {
+    jq -n --argjson d "$1" '{schema: "psf/1",
+      psf: {sigma_px: 0.5, growth: 0, halo_weight: 0, halo_sigma_px: 0}, defocus_px: $d}' > "$2"
+  }
+  psf 0 sharp.psf
+  psf 0.4 blurred.psf
+  run extract --psf sharp.psf -o sharp.h5 --quiet
+  assert_success
+  [[ $(json sharp.h5.json '.stats.defocus.undone') == false ]] || false
+  [[ $(json sharp.h5.json '.stats.defocus.spectrum_min') == 1 ]] || false
+  run extract --psf blurred.psf -o undone.h5 --quiet
+  assert_success
+  run extract --psf blurred.psf --defocus keep -o kept.h5 --quiet
+  assert_success
+  [[ $(json undone.h5.json '.stats.defocus.undone') == true ]] || false
+  [[ $(json kept.h5.json '.stats.defocus.undone') == false ]] || false
+  at_most "$(json undone.h5.json '.stats.defocus.spectrum_min')" 0.3
+  # Kept, the defocus is the camera-side result itself; undone, each response's peak takes
+  # back the light its neighbours' windows received.
+  cmp -s kept.h5 sharp.h5 || false
+  ! cmp -s undone.h5 kept.h5 || false
+  run extract --psf blurred.psf --beyond-roi nothing -o nothing.h5 --quiet
+  assert_success
+  ! cmp -s nothing.h5 undone.h5 || false
+  [[ -z $(find . -name '.*.tmp-*') ]] || false
+  validate undone.h5.json
+  sss-info --verify undone.h5 > /dev/null
 }
 
 @test "same inputs give the same bytes; a re-run keeps file and mtime (restat)" {
