@@ -5,7 +5,8 @@
 #   nmf             -> $(FACTOR)/model-nmf.h5       Rd ~ (F H) .* G, weighted NMF
 #   svd-ga          -> $(FACTOR)/model-svdga.h5     Kurt et al.: GA-tuned transform + rank-K SVD
 #   tsvd            -> $(FACTOR)/model-tsvd.h5      the plain truncated SVD at nmf's storage
-#   sss-eval        -> $(FACTOR)/eval/<model>.exr   against the measured responses
+#   sss-eval        -> $(FACTOR)/eval/<model>.exr   against the measured responses, per
+#                      response and relit (eval/<model>-relight/: the pairs under each projection)
 #                      $(FACTOR)/eval/<model>-truth.exr   and against ground truth (TRUTH set)
 #   export-textures -> $(FACTOR)/textures/<model>/material.json + EXR textures for renderers
 #   relight         -> $(FACTOR)/relight/{measured,<model>}.exr   the sample under RELIGHT_IMAGE
@@ -53,6 +54,9 @@ SVDGA_STALL ?= 8
 TEXTURES_HALF ?= yes
 # A projector-space image to relight the measured and the modelled sample with (PNG/EXR).
 RELIGHT_IMAGE ?= $(if $(wildcard $(OUT)/patterns/patterns.json),$(OUT)/patterns/dots-0.png)
+# sss-eval judges every model also by its rendering under white, stripes, a checkerboard and
+# this natural image (resized onto the sample); the relit pairs go to eval/<model>-relight/.
+NATURAL_IMAGE ?= $(TL_ROOT)/examples/projections/astronaut.png
 
 cluster_params = {"clusters": $(CLUSTERS), "kernel": "$(CLUSTER_KERNEL)", "eps": $(CLUSTER_EPS), "seed": $(SEED)}
 nmf_params = {"terms": $(TERMS), "iterations": $(NMF_ITERATIONS), "tolerance": $(NMF_TOLERANCE), "eps": $(NMF_EPS), "seed": $(SEED)}
@@ -91,14 +95,15 @@ $(FACTOR)/model-tsvd.h5: $(RESPONSES) $(FACTOR)/model-nmf.h5 $(BIN)/tsvd
 	$(BIN)/tsvd $< --match $(FACTOR)/model-nmf.h5 -o $@ --overwrite --quiet
 	@touch $@
 
-$(FACTOR)/eval/%.exr: $(FACTOR)/model-%.h5 $(RESPONSES) $(BIN)/sss-eval
-	@mkdir -p $(@D)
-	$(BIN)/sss-eval $< $(RESPONSES) --name $* -o $@ --overwrite --quiet
+$(FACTOR)/eval/%.exr: $(FACTOR)/model-%.h5 $(RESPONSES) $(NATURAL_IMAGE) $(BIN)/sss-eval
+	@mkdir -p $(@D)/$*-relight
+	$(BIN)/sss-eval $< $(RESPONSES) --name $* --projection natural=$(NATURAL_IMAGE) \
+	  --relight-dir $(@D)/$*-relight -o $@ --overwrite --quiet
 	@touch $@
 
-$(FACTOR)/eval/%-truth.exr: $(FACTOR)/model-%.h5 $(TRUTH) $(BIN)/sss-eval
+$(FACTOR)/eval/%-truth.exr: $(FACTOR)/model-%.h5 $(TRUTH) $(NATURAL_IMAGE) $(BIN)/sss-eval
 	@mkdir -p $(@D)
-	$(BIN)/sss-eval $< $(TRUTH) --name $* -o $@ --overwrite --quiet
+	$(BIN)/sss-eval $< $(TRUTH) --name $* --projection natural=$(NATURAL_IMAGE) -o $@ --overwrite --quiet
 	@touch $@
 
 $(FACTOR)/textures/%/material.json: $(FACTOR)/model-%.h5 $(FACTOR)/eval/%.exr $(BIN)/export-textures

@@ -120,6 +120,14 @@ CLI::Option* Tool::option(const std::string& flags, std::string& value, const st
       [](const std::string& v) { return io::Json(v); }, "TEXT");
 }
 
+CLI::Option* Tool::option(const std::string& flags, std::vector<std::string>& values,
+                          const std::string& help) {
+  auto* opt = app_.add_option(flags, values, help);
+  opt->type_name("TEXT")->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)->allow_extra_args(false);
+  recorders_.emplace_back(opt->get_lnames().front(), [&values] { return io::Json(values); });
+  return opt;
+}
+
 CLI::Option* Tool::option(const std::string& flags, fs::path& value, const std::string& help) {
   return add<fs::path>(
       flags, value, help,

@@ -53,6 +53,8 @@ class Tool {
   CLI::Option* option(const std::string& flags, Size& value, const std::string& help);
   CLI::Option* option(const std::string& flags, Rect& value, const std::string& help);
   CLI::Option* flag(const std::string& flags, bool& value, const std::string& help);
+  // A repeatable option: each occurrence appends (recorded as an array).
+  CLI::Option* option(const std::string& flags, std::vector<std::string>& values, const std::string& help);
 
   // The output option's help text and default (every tool has -o). An empty default makes
   // -o required, unless `required` is false: then standard().output stays empty without -o

@@ -21,6 +21,10 @@ struct PointSums {
   double squared_ref = 0;    // sum of R^2
   double peak = 0;           // max R
   std::int64_t entries = 0;  // support entries x channels
+  std::int64_t negative = 0;  // model values < 0
+  double negative_min = 0;    // the most negative
+  double negative_sum = 0;    // sum of |R~| over them
+  double absolute_sum = 0;    // sum of |R~|
 };
 
 PointSums point_sums(const responses::Info& info, int x, int y, const float* ref,
@@ -32,10 +36,16 @@ PointSums point_sums(const responses::Info& info, int x, int y, const float* ref
       if (!in_support(info, x, y, dx, dy)) continue;
       const std::size_t at = responses::window_index(info.kernel_size, dx, dy, 0);
       for (int c = 0; c < 3; ++c) {
-        const double r = ref[at + c], d = r - double(model[at + c]);
+        const double r = ref[at + c], m = model[at + c], d = r - m;
         s.squared_error += d * d;
         s.squared_ref += r * r;
         s.peak = std::max(s.peak, r);
+        s.absolute_sum += std::fabs(m);
+        if (m < 0) {
+          ++s.negative;
+          s.negative_min = std::min(s.negative_min, m);
+          s.negative_sum -= m;
+        }
       }
       s.entries += 3;
     }
@@ -86,9 +96,10 @@ Evaluation evaluate(const Model& model, const std::string& model_name,
   const std::size_t per_point = ri.window() * 3;
   std::vector<float> ref, mod;
   std::vector<PointSums> sums;
-  double squared_error = 0, relative_sum = 0;
+  double squared_error = 0, relative_sum = 0, squared_sum = 0, negative_sum = 0, absolute_sum = 0;
   std::int64_t entries = 0;
   e.relative_min = INFINITY;
+  e.squared_min = INFINITY;
   for (int y0 = 0; y0 < ri.height; y0 += block) {
     const int n = std::min(block, ri.height - y0);
     ref.resize(ri.row_floats() * n);
@@ -112,6 +123,10 @@ Evaluation evaluate(const Model& model, const std::string& model_name,
       squared_error += s.squared_error;
       entries += s.entries;
       e.peak = std::max(e.peak, s.peak);
+      e.negative_count += s.negative;
+      e.negative_min = std::min(e.negative_min, s.negative_min);
+      negative_sum += s.negative_sum;
+      absolute_sum += s.absolute_sum;
       if (!(s.squared_ref > 0)) {
         ++e.dark;
         continue;
@@ -121,6 +136,10 @@ Evaluation evaluate(const Model& model, const std::string& model_name,
       relative_sum += rel;
       e.relative_min = std::min(e.relative_min, rel);
       e.relative_max = std::max(e.relative_max, rel);
+      const double sq = s.squared_error / s.squared_ref;
+      squared_sum += sq;
+      e.squared_min = std::min(e.squared_min, sq);
+      e.squared_max = std::max(e.squared_max, sq);
       ++e.evaluated;
     }
     report(progress, double(y0 + n) / ri.height, "evaluating");
@@ -129,6 +148,9 @@ Evaluation evaluate(const Model& model, const std::string& model_name,
     throw Error("reference " + ref_name + " has no valid, non-zero response to compare with",
                 "pass measured or ground-truth responses as the reference");
   e.relative_avg = relative_sum / double(e.evaluated);
+  e.squared_avg = squared_sum / double(e.evaluated);
+  e.entries = entries;
+  e.negative_share = absolute_sum > 0 ? negative_sum / absolute_sum : 0.0;
   e.rmse = std::sqrt(squared_error / double(entries));
   if (e.rmse > 0) e.psnr = 20 * std::log10(e.peak / e.rmse);
   return e;
@@ -159,9 +181,14 @@ io::Json evaluation_json(const Evaluation& e, const std::string& name, const std
   j["kernel_size"] = e.kernel_size;
   j["points"] = {{"evaluated", e.evaluated}, {"unmeasured", e.unmeasured}, {"dark", e.dark}};
   j["relative_error"] = {{"min", e.relative_min}, {"avg", e.relative_avg}, {"max", e.relative_max}};
+  j["relative_error_squared"] = {{"min", e.squared_min}, {"avg", e.squared_avg}, {"max", e.squared_max}};
   j["rmse"] = e.rmse;
   j["peak"] = e.peak;
   j["psnr_db"] = e.psnr ? io::Json(*e.psnr) : io::Json(nullptr);
+  j["negative"] = {{"count", e.negative_count},
+                   {"fraction", e.entries ? double(e.negative_count) / double(e.entries) : 0.0},
+                   {"min", e.negative_min},
+                   {"share", e.negative_share}};
   j["original_bytes"] = e.original_bytes;
   j["factored_bytes"] = e.factored_bytes;
   j["ratio"] = e.ratio;
@@ -171,18 +198,22 @@ io::Json evaluation_json(const Evaluation& e, const std::string& name, const std
 
 std::string markdown_header() {
   return "| name | method | grid | K | original | factored | ratio | relative error min / avg / "
-         "max | RMSE | PSNR (dB) |\n"
-         "|---|---|---|---|---|---|---|---|---|---|\n";
+         "max | squared avg | RMSE | PSNR (dB) | negative | relight mean |\n"
+         "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
 }
 
-std::string markdown_row(const Evaluation& e, const std::string& name) {
+std::string markdown_row(const Evaluation& e, const std::string& name, std::optional<double> relight_mean) {
   std::ostringstream s;
+  char negative[32];
+  std::snprintf(negative, sizeof negative, "%.2g%%",
+                e.entries ? 100.0 * double(e.negative_count) / double(e.entries) : 0.0);
   s << "| " << escape_cell(name) << " | " << e.method << " | " << e.width << "x" << e.height
     << " | " << e.kernel_size << " | " << bytes_string(e.original_bytes) << " | "
     << bytes_string(e.factored_bytes) << " | " << ratio_string(e.ratio) << " | "
     << fixed(e.relative_min, 3) << " / " << fixed(e.relative_avg, 3) << " / "
-    << fixed(e.relative_max, 3) << " | " << fixed(e.rmse, 6) << " | "
-    << (e.psnr ? fixed(*e.psnr, 2) : std::string("inf")) << " |\n";
+    << fixed(e.relative_max, 3) << " | " << fixed(e.squared_avg, 5) << " | " << fixed(e.rmse, 6) << " | "
+    << (e.psnr ? fixed(*e.psnr, 2) : std::string("inf")) << " | " << negative << " | "
+    << (relight_mean ? fixed(*relight_mean, 4) : std::string("-")) << " |\n";
   return s.str();
 }
 

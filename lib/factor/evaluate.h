@@ -36,10 +36,19 @@ struct Evaluation {
 
   // Relative error of response i: ||R_i - R~_i|| / ||R_i|| over its support, all channels.
   double relative_min = 0, relative_avg = 0, relative_max = 0;
+  // Its square, ||R_i - R~_i||^2 / ||R_i||^2: the squared error over the response's energy
+  // (sum of squares), the other reading of Peers et al.'s Table 1 (docs/formats.md).
+  double squared_min = 0, squared_avg = 0, squared_max = 0;
   double rmse = 0;  // over every support entry and channel of the valid points
   double peak = 0;  // largest reference value there
-  // 20 log10(peak / rmse); empty when the model is exact (rmse = 0).
+  // 20 log10(peak / rmse), the peak being the largest reference value over the support (Kurt
+  // et al. report the RMSE itself); empty when the model is exact (rmse = 0).
   std::optional<double> psnr;
+  // Negative values of the model over the support of the valid points (a renderer cannot use
+  // negative light): how many (of `entries`), the most negative, and their share of the
+  // model's absolute sum, sum |R~ < 0| / sum |R~|.
+  std::int64_t negative_count = 0, entries = 0;
+  double negative_min = 0, negative_share = 0;
 
   std::size_t original_bytes = 0;  // the measured kernels: W * H * K * K * 3 float32
   std::size_t factored_bytes = 0;  // Model::factored_bytes()
@@ -71,9 +80,11 @@ std::string bytes_string(std::size_t bytes);
 io::Json evaluation_json(const Evaluation& e, const std::string& name, const std::string& model,
                          const std::string& reference);
 
-// The header (two lines) and one row of the Markdown table, Table 1's columns first.
+// The header (two lines) and one row of the Markdown table, Table 1's columns first; the
+// relighting error's mean when there is one (render/projections.h), "-" otherwise.
 std::string markdown_header();
-std::string markdown_row(const Evaluation& e, const std::string& name);
+std::string markdown_row(const Evaluation& e, const std::string& name,
+                         std::optional<double> relight_mean = std::nullopt);
 
 // A table with `row` for `name`: a new table when `existing` is empty, else `existing` with the
 // row of the same name replaced (a re-run) or the row appended. Throws tl::Error, naming

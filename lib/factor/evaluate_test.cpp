@@ -91,6 +91,12 @@ TEST_F(EvaluateTest, AScaledModelHasThatRelativeErrorEverywhere) {
   EXPECT_NEAR(e.relative_min, 0.25, 1e-6);
   EXPECT_NEAR(e.relative_avg, 0.25, 1e-6);
   EXPECT_NEAR(e.relative_max, 0.25, 1e-6);
+  // The squared reading: 0.25^2.
+  EXPECT_NEAR(e.squared_min, 0.0625, 1e-6);
+  EXPECT_NEAR(e.squared_avg, 0.0625, 1e-6);
+  EXPECT_NEAR(e.squared_max, 0.0625, 1e-6);
+  EXPECT_EQ(e.negative_count, 0);
+  EXPECT_EQ(e.negative_share, 0.0);
   for (float v : e.error_map) EXPECT_NEAR(v, 0.25f, 1e-6f);
   // RMSE = 0.25 * sqrt(mean of R^2 over the support); the peak is R at d = 0 in blue.
   double sum = 0, peak = 0;
@@ -112,6 +118,25 @@ TEST_F(EvaluateTest, AScaledModelHasThatRelativeErrorEverywhere) {
   EXPECT_NEAR(*e.psnr, 20 * std::log10(peak / (0.25 * std::sqrt(sum / n))), 1e-4);
   EXPECT_EQ(e.factored_bytes, 1000u);
   EXPECT_NEAR(e.ratio, 1000.0 / (48 * 25 * 12), 1e-12);
+}
+
+TEST_F(EvaluateTest, NegativeValuesAreCountedWithTheirShare) {
+  const auto info = grid(6, 5, 3);
+  write_responses(ref_, info, [](int, int, int, int, int) { return 1.0f; });
+  // The model: -0.5 at the window's centre of point (2, 2), red only; 1 elsewhere.
+  const Edited model(ref_, [](int x, int y, int dx, int dy, int c, float v) {
+    return x == 2 && y == 2 && dx == 0 && dy == 0 && c == 0 ? -0.5f : v;
+  });
+  const responses::Reader rd(ref_);
+  const Evaluation e = evaluate(model, "m", rd);
+  EXPECT_EQ(e.negative_count, 1);
+  EXPECT_EQ(e.negative_min, -0.5);
+  // Every support entry is 1 but the one at -0.5.
+  EXPECT_NEAR(e.negative_share, 0.5 / (double(e.entries) - 1 + 0.5), 1e-12);
+  const io::Json j = evaluation_json(e, "m", "m.h5", "r.h5");
+  EXPECT_EQ(j["negative"]["count"], 1);
+  EXPECT_NEAR(j["negative"]["fraction"].get<double>(), 1.0 / double(e.entries), 1e-12);
+  EXPECT_NEAR(j["relative_error_squared"]["max"].get<double>(), e.squared_max, 1e-15);
 }
 
 TEST_F(EvaluateTest, OnlyTheSupportAndValidPointsCount) {
@@ -207,9 +232,13 @@ TEST(EvaluateReport, RatiosBytesAndRows) {
   e.original_bytes = 2'764'800;
   e.factored_bytes = 40'000;
   e.ratio = 40'000.0 / 2'764'800;
+  e.squared_avg = 0.00125;
+  e.entries = 1000;
+  e.negative_count = 25;
   EXPECT_EQ(markdown_row(e, "a|b"),
             "| a\\|b | nmf | 32x32 | 15 | 2.76 MB | 40.0 kB | 1/69 | 0.002 / 0.031 / 0.050 | "
-            "0.001000 | 40.00 |\n");
+            "0.00125 | 0.001000 | 40.00 | 2.5% | - |\n");
+  EXPECT_THAT(markdown_row(e, "a", 0.0472), ::testing::EndsWith("| 2.5% | 0.0472 |\n"));
   const io::Json j = evaluation_json(e, "a", "m.h5", "r.h5");
   EXPECT_EQ(j["relative_error"]["avg"], 0.031);
   EXPECT_EQ(j["ratio_text"], "1/69");

@@ -257,16 +257,19 @@ Comparison compare(const exr::Image& a, const exr::Image& b) {
   return c;
 }
 
-void write_preview(const fs::path& path, const exr::Image& image, double white) {
-  if (!(white > 0)) {
-    std::vector<float> v(image.pixels);
-    if (!v.empty()) {
-      const std::size_t k = std::min(v.size() - 1, std::size_t(0.995 * double(v.size())));
-      std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(k), v.end());
-      white = v[k];
-    }
-    if (!(white > 0)) white = 1;
+double preview_white(const exr::Image& image) {
+  std::vector<float> v(image.pixels);
+  double white = 0;
+  if (!v.empty()) {
+    const std::size_t k = std::min(v.size() - 1, std::size_t(0.995 * double(v.size())));
+    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(k), v.end());
+    white = v[k];
   }
+  return white > 0 ? white : 1;
+}
+
+void write_preview(const fs::path& path, const exr::Image& image, double white) {
+  if (!(white > 0)) white = preview_white(image);
   cv::Mat m(image.height, image.width, image.channels == 1 ? CV_8UC1 : CV_8UC3);
   for (int y = 0; y < image.height; ++y)
     for (int x = 0; x < image.width; ++x)

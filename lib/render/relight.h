@@ -74,7 +74,9 @@ struct Comparison {
 Comparison compare(const exr::Image& a, const exr::Image& b);
 
 // An 8-bit sRGB PNG of `image` for viewing: linear values scaled so that `white` maps to 1
-// (0: the image's 99.5th percentile value), clipped, sRGB-encoded. Written atomically.
+// (0: preview_white(image)), clipped, sRGB-encoded. Written atomically.
 void write_preview(const fs::path& path, const exr::Image& image, double white = 0);
+// The image's 99.5th percentile value (1 for a black image): a preview's white.
+double preview_white(const exr::Image& image);
 
 }  // namespace tl::render

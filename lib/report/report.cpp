@@ -1,5 +1,6 @@
 #include "report/report.h"
 
+#include <algorithm>
 #include <cstdio>
 #include <sstream>
 
@@ -82,8 +83,13 @@ io::Json method_entry(const MethodInput& in) {
   e["ratio"] = measured.at("ratio");
   e["ratio_text"] = measured.at("ratio_text");
   e["rel_error"] = errors(measured);
+  // Squared reading, negatives, relighting: evaluation/1 manifests of older builds lack them.
+  const auto optional = [&](const char* key) { return measured.contains(key) ? measured[key] : io::Json(nullptr); };
+  e["rel_error_squared"] = optional("relative_error_squared");
   e["rmse"] = measured.at("rmse");
   e["psnr_db"] = measured.at("psnr_db");
+  e["negative"] = optional("negative");
+  e["relight"] = optional("relighting");
   if (!in.evaluation_truth.empty()) {
     const io::Json truth = evaluation_stats(in.evaluation_truth, in.model, hash);
     if (truth["grid"] != measured["grid"] || truth["kernel_size"] != measured["kernel_size"])
@@ -221,8 +227,8 @@ std::string report_markdown(const io::Json& report) {
       << num(r["mean"], "%.4f") << " over " << r["points"].get<long long>() << " points\n";
   s << "\n## Factorisations\n\n"
     << "| name | terms | clusters | grid | K | factored / original | ratio | rel. error vs measured "
-       "min / avg / max | vs truth min / avg / max | RMSE | seconds |\n"
-    << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+       "min / avg / max | squared avg | vs truth min / avg / max | RMSE | negative | relight mean | seconds |\n"
+    << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& m : report.at("methods")) {
     const auto triple = [](const io::Json& e) {
       return e.is_null() ? std::string("n/a")
@@ -235,8 +241,37 @@ std::string report_markdown(const io::Json& report) {
       << m["resolution"][1].dump() << " | " << m["kernel_size"].dump() << " | "
       << m["factored_bytes"].dump() << " / " << m["original_bytes"].dump() << " B | "
       << m["ratio_text"].get<std::string>() << " | " << triple(m["rel_error"]) << " | "
-      << triple(m["rel_error_vs_truth"]) << " | " << num(m["rmse"], "%.6f") << " | "
+      << (m["rel_error_squared"].is_null() ? std::string("n/a") : num(m["rel_error_squared"]["avg"], "%.5f"))
+      << " | " << triple(m["rel_error_vs_truth"]) << " | " << num(m["rmse"], "%.6f") << " | "
+      << (m["negative"].is_null() ? std::string("n/a") : num(m["negative"]["fraction"], "%.4f")) << " | "
+      << (m["relight"].is_null() ? std::string("n/a") : num(m["relight"]["mean"], "%.4f")) << " | "
       << num(m["seconds"], "%.1f") << " |\n";
+  }
+  // Relighting: each model's sample against the measured one's under the same projection.
+  std::vector<std::string> projections;
+  for (const auto& m : report.at("methods"))
+    if (!m["relight"].is_null())
+      for (const auto& p : m["relight"]["projections"])
+        if (std::find(projections.begin(), projections.end(), p["name"].get<std::string>()) == projections.end())
+          projections.push_back(p["name"].get<std::string>());
+  if (!projections.empty()) {
+    s << "\n## Relighting\n\nRelative L2 error of each model's rendering against the measured "
+         "responses' rendering under the same projection (sss-eval):\n\n| name |";
+    for (const auto& p : projections) s << " " << p << " |";
+    s << " mean |\n|---|";
+    for (std::size_t i = 0; i <= projections.size(); ++i) s << "---|";
+    s << "\n";
+    for (const auto& m : report.at("methods")) {
+      if (m["relight"].is_null()) continue;
+      s << "| " << m["name"].get<std::string>() << " |";
+      for (const auto& name : projections) {
+        std::string cell = "n/a";
+        for (const auto& p : m["relight"]["projections"])
+          if (p["name"] == name) cell = num(p["relative_error"], "%.4f");
+        s << " " << cell << " |";
+      }
+      s << " " << num(m["relight"]["mean"], "%.4f") << " |\n";
+    }
   }
   return s.str();
 }

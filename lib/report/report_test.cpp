@@ -87,6 +87,37 @@ TEST_F(ReportTest, GathersAcquisitionAndMethodFigures) {
   EXPECT_THAT(md, HasSubstr("0.0250 / 0.0500 / 0.1500"));
 }
 
+TEST_F(ReportTest, TheSquaredReadingNegativesAndRelightingReachTheReport) {
+  write_json(dir_ / "homography.json", {{"schema", "homography/1"}, {"stats", {{"rms_px", 0.2}}}});
+  const fs::path m = model("model-nmf.h5", "model bytes", 8);
+  const fs::path ev = evaluation("measured", m, 0.03);
+  io::Json doc = io::Json::parse(io::read_file(ev));
+  doc["stats"]["relative_error_squared"] = {{"min", 0.0002}, {"avg", 0.0012}, {"max", 0.008}};
+  doc["stats"]["negative"] = {{"count", 3}, {"fraction", 0.00125}, {"min", -0.01}, {"share", 0.0001}};
+  doc["stats"]["relighting"] = {
+      {"projections",
+       {{{"name", "white"}, {"relative_error", 0.004}, {"rmse", 0.001}, {"peak", 0.3}},
+        {{"name", "natural"}, {"relative_error", 0.008}, {"rmse", 0.001}, {"peak", 0.2}}}},
+      {"mean", 0.006}};
+  write_json(ev, doc);
+  const fs::path old = model("model-old.h5", "old bytes", 8);
+  const io::Json r = build_report({dir_ / "homography.json", {},
+                                   {{"nmf", m, ev, {}}, {"old", old, evaluation("older", old, 0.04), {}}}});
+  const io::Json& e = r["methods"][0];
+  EXPECT_DOUBLE_EQ(e["rel_error_squared"]["avg"].get<double>(), 0.0012);
+  EXPECT_EQ(e["negative"]["count"], 3);
+  EXPECT_DOUBLE_EQ(e["relight"]["mean"].get<double>(), 0.006);
+  // An evaluation from before these figures: null, "n/a" in the tables.
+  EXPECT_TRUE(r["methods"][1]["relight"].is_null());
+  EXPECT_TRUE(r["methods"][1]["negative"].is_null());
+  const std::string md = report_markdown(r);
+  EXPECT_THAT(md, HasSubstr("| 0.00120 |"));
+  EXPECT_THAT(md, HasSubstr("| 0.0013 | 0.0060 |"));
+  EXPECT_THAT(md, HasSubstr("## Relighting"));
+  EXPECT_THAT(md, HasSubstr("| name | white | natural | mean |"));
+  EXPECT_THAT(md, HasSubstr("| nmf | 0.0040 | 0.0080 | 0.0060 |"));
+}
+
 TEST_F(ReportTest, WithoutTruthTheTruthFieldsAreNull) {
   write_json(dir_ / "homography.json", {{"schema", "homography/1"}, {"stats", {{"rms_px", 0.2}}}});
   const fs::path m = model("model-nmf.h5", "model bytes", 8);

@@ -67,6 +67,59 @@ assert r['psnr_db'] > 0 and r['rmse'] > 0, r" "$output"
   assert_output --partial "'notes.md' is not a table that sss-eval writes"
 }
 
+@test "relighting: zero for the reference itself; the pairs in --relight-dir; bad projections refused" {
+  rig-sim truth "$materials/checker4.json" -o truth.h5
+  rig-sim truth "$materials/checker8.json" -o other.h5
+  mkdir relit
+  run sss-eval truth.h5 truth.h5 -o exact.exr --json exact.json -q
+  assert_success
+  [[ $(jq -c '[.relighting.projections[].name]' exact.json) == '["white","stripes-2","stripes-8","checker-8"]' ]] || false
+  [[ $(jq '.relighting.mean' exact.json) == 0 ]] || false
+  [[ $(jq '.negative.count' exact.json) == 0 ]] || false
+  natural="$TL_SOURCE_DIR/examples/projections/astronaut.png"
+  run sss-eval other.h5 truth.h5 -o e.exr --projection "natural=$natural" --relight-dir relit \
+    --json row.json --markdown table.md
+  assert_success
+  assert_output --partial "projections)"
+  validate e.exr.json
+  # The wrong material relights wrong under every projection; the squared reading is the square.
+  run /usr/bin/python3 -c "
+import json; r = json.load(open('row.json'))
+p = r['relighting']['projections']
+assert [x['name'] for x in p] == ['white', 'stripes-2', 'stripes-8', 'checker-8', 'natural'], p
+assert all(x['relative_error'] > 0.01 for x in p), p
+assert abs(r['relighting']['mean'] - sum(x['relative_error'] for x in p) / 5) < 1e-12
+assert abs(r['relative_error_squared']['max'] - r['relative_error']['max'] ** 2) < 1e-9, r"
+  assert_success
+  for p in white stripes-2 stripes-8 checker-8 natural; do
+    for f in reference model; do
+      assert_exist "relit/$p-$f.exr"
+      assert_exist "relit/$p-$f.png"
+    done
+  done
+  [[ $(jq '[.outputs[].path] | length' e.exr.json) == 23 ]] || false
+  # The row's last columns: negatives and the relighting mean.
+  grep -q '| 0% | 0\.[0-9]\{4\} |$' table.md
+  run sss-eval other.h5 truth.h5 -o x.exr --projection natural
+  assert_failure 2
+  assert_output --partial "NAME=FILE"
+  run sss-eval other.h5 truth.h5 -o x.exr --projection "white=$natural"
+  assert_failure 2
+  assert_output --partial "standard one"
+  run sss-eval other.h5 truth.h5 -o x.exr --projection nat=missing.png
+  assert_failure 1
+  assert_output --partial "missing.png"
+  run sss-eval other.h5 truth.h5 -o x.exr --no-relight --relight-dir relit
+  assert_failure 2
+  run sss-eval other.h5 truth.h5 -o x.exr --relight-dir nowhere
+  assert_failure 1
+  assert_output --partial "create it"
+  assert_not_exist x.exr
+  run sss-eval other.h5 truth.h5 -o y.exr --no-relight --json y.json -q
+  assert_success
+  [[ $(jq '.relighting' y.json) == null ]] || false
+}
+
 @test "the relative-error map is deterministic and restat keeps it" {
   rig-sim truth "$materials/checker4.json" -o truth.h5
   rig-sim truth "$materials/checker8.json" -o other.h5
