@@ -44,7 +44,10 @@ NMF_TOLERANCE ?= 0.0001
 NMF_EPS ?= 0.0001
 
 # svd-ga: K rank-1 terms per channel under transform ID (0..3) tuned by a pagmo2 algorithm.
+# SVDGA_SEARCH=no fits ID0 (no transformation, no search: seconds); the model's manifest says
+# what a search bought (stats.gain_over_id0: the RMSE's fall against ID0's).
 SVDGA_TERMS ?= 5
+SVDGA_SEARCH ?= yes
 SVDGA_TRANSFORM ?= 3
 SVDGA_ALGORITHM ?= sga
 SVDGA_POPULATION ?= 30
@@ -60,7 +63,7 @@ NATURAL_IMAGE ?= $(TL_ROOT)/examples/projections/astronaut.png
 
 cluster_params = {"clusters": $(CLUSTERS), "kernel": "$(CLUSTER_KERNEL)", "eps": $(CLUSTER_EPS), "seed": $(SEED)}
 nmf_params = {"terms": $(TERMS), "iterations": $(NMF_ITERATIONS), "tolerance": $(NMF_TOLERANCE), "eps": $(NMF_EPS), "seed": $(SEED)}
-svdga_params = {"terms": $(SVDGA_TERMS), "transform": $(SVDGA_TRANSFORM), "algorithm": "$(SVDGA_ALGORITHM)", "population": $(SVDGA_POPULATION), "generations": $(SVDGA_GENERATIONS), "stall": $(SVDGA_STALL), "seed": $(SEED)}
+svdga_params = {"terms": $(SVDGA_TERMS), "transform": $(if $(filter no,$(SVDGA_SEARCH)),0,$(SVDGA_TRANSFORM)), "algorithm": "$(SVDGA_ALGORITHM)", "population": $(SVDGA_POPULATION), "generations": $(SVDGA_GENERATIONS), "stall": $(SVDGA_STALL), "seed": $(SEED)}
 $(foreach step,cluster nmf svdga,$(call keep-params,$(step)))
 
 # Every model is evaluated, relit and reported; the TEXTURED ones also become textures

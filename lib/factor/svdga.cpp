@@ -352,8 +352,8 @@ bool SvdGaOptions::IsValid(std::string* error) const {
 
 std::string SvdGaSummary::BriefReport() const {
   char buf[256];
-  std::snprintf(buf, sizeof buf, "%d generations (%s), %lld evaluations, RMSE %.6g", generations,
-                stopped_by.c_str(), static_cast<long long>(evaluations), rmse);
+  std::snprintf(buf, sizeof buf, "%d generations (%s), %lld evaluations, RMSE %.6g (%.3g%% below ID0's)",
+                generations, stopped_by.c_str(), static_cast<long long>(evaluations), rmse, 100 * gain_over_id0);
   return buf;
 }
 
@@ -493,7 +493,14 @@ SvdGaResult factor_svdga(const SvdGaData& data, const SvdGaOptions& opt,
   res.model.algorithm = opt.transform == 0 ? "none" : opt.algorithm;
   res.model.seed = opt.seed;
   s.rmse = res.model.rmse;
-  if (opt.transform == 0) s.search_rmse = s.ga_rmse = s.rmse;
+  if (opt.transform == 0) {
+    s.search_rmse = s.ga_rmse = s.id0_rmse = s.rmse;
+  } else {
+    Transform id0;
+    id0.channel_max = data.channel_max;
+    s.id0_rmse = full.rmse(id0);
+    s.gain_over_id0 = s.id0_rmse > 0 ? (s.id0_rmse - s.rmse) / s.id0_rmse : 0.0;
+  }
   s.seconds = since(start);
   return res;
 }

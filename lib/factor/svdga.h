@@ -126,6 +126,9 @@ struct SvdGaSummary {
   double rmse = 0;          // final model, all rows
   double search_rmse = 0;   // the best chromosome's fitness in the search (on its rows)
   double ga_rmse = 0;       // before the refinement
+  // The same terms without a transformation (ID0), all rows: what the search bought is
+  // gain_over_id0 = (id0_rmse - rmse) / id0_rmse (0 for ID0 itself).
+  double id0_rmse = 0, gain_over_id0 = 0;
   int generations = 0;
   std::string stopped_by;   // "stall", "generations", "no search"
   std::int64_t evaluations = 0;

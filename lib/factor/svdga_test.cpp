@@ -227,6 +227,12 @@ TEST(SvdGaSearch, ExponentialOfRankOneIsFittedFarBetterUnderLogTransforms) {
   EXPECT_GE(id1.model.history.size(), 1u);
   EXPECT_GT(id1.summary.evaluations, 10);
   EXPECT_EQ(id0.summary.stopped_by, "no search");
+  // What the search bought is reported against ID0's fit of the same terms.
+  EXPECT_EQ(id0.summary.gain_over_id0, 0.0);
+  EXPECT_EQ(id0.summary.id0_rmse, id0.summary.rmse);
+  EXPECT_NEAR(id1.summary.id0_rmse, id0.summary.rmse, 1e-4 * id0.summary.rmse);
+  EXPECT_NEAR(id1.summary.gain_over_id0, 1 - id1.summary.rmse / id1.summary.id0_rmse, 1e-12);
+  EXPECT_GT(id1.summary.gain_over_id0, 0.95);
 }
 
 TEST(SvdGaSearch, OtherAlgorithmsAndSubsampledFitnessWork) {

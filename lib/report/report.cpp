@@ -104,6 +104,17 @@ io::Json method_entry(const MethodInput& in) {
   }
   const io::Json timing = model.contains("timing") ? model["timing"] : io::Json::object();
   e["seconds"] = timing.contains("seconds") ? timing["seconds"] : io::Json(nullptr);
+  // svd-ga: what its transformation's search bought against ID0 (no transformation).
+  const io::Json mstats = model.contains("stats") ? model["stats"] : io::Json::object();
+  if (mstats.contains("gain_over_id0"))
+    e["search"] = {{"transform_id", model.contains("transform_id") ? model["transform_id"] : io::Json(nullptr)},
+                   {"generations", mstats.contains("generations") ? mstats["generations"] : io::Json(nullptr)},
+                   {"id0_rmse", mstats["id0_rmse"]},
+                   {"rmse", mstats.contains("rmse") ? mstats["rmse"] : io::Json(nullptr)},
+                   {"gain_over_id0", mstats["gain_over_id0"]},
+                   {"search_seconds", timing.contains("search_seconds") ? timing["search_seconds"] : io::Json(nullptr)}};
+  else
+    e["search"] = nullptr;
   return e;
 }
 
@@ -246,6 +257,14 @@ std::string report_markdown(const io::Json& report) {
       << (m["negative"].is_null() ? std::string("n/a") : num(m["negative"]["fraction"], "%.4f")) << " | "
       << (m["relight"].is_null() ? std::string("n/a") : num(m["relight"]["mean"], "%.4f")) << " | "
       << num(m["seconds"], "%.1f") << " |\n";
+  }
+  for (const auto& m : report.at("methods")) {
+    const io::Json& g = m["search"];
+    if (g.is_null() || g["transform_id"] == 0) continue;
+    s << "\n" << m["name"].get<std::string>() << ": the search of transform ID" << g["transform_id"].dump() << " ("
+      << g["generations"].dump() << " generations, " << num(g["search_seconds"], "%.1f")
+      << " s) lowered the RMSE by " << num(g["gain_over_id0"].is_number() ? io::Json(100 * g["gain_over_id0"].get<double>()) : g["gain_over_id0"], "%.3g")
+      << "% against ID0's (no transformation: " << num(g["id0_rmse"], "%.6g") << ")\n";
   }
   // Relighting: each model's sample against the measured one's under the same projection.
   std::vector<std::string> projections;

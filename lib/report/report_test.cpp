@@ -118,6 +118,27 @@ TEST_F(ReportTest, TheSquaredReadingNegativesAndRelightingReachTheReport) {
   EXPECT_THAT(md, HasSubstr("| nmf | 0.0040 | 0.0080 | 0.0060 |"));
 }
 
+TEST_F(ReportTest, WhatSvdGasSearchBoughtIsReported) {
+  write_json(dir_ / "homography.json", {{"schema", "homography/1"}, {"stats", {{"rms_px", 0.2}}}});
+  const fs::path m = model("model-svdga.h5", "ga bytes", 5);
+  write_json(io::manifest_path(m), {{"schema", "model-svdga/1"},
+                                     {"terms", 5},
+                                     {"transform_id", 3},
+                                     {"stats", {{"rmse", 0.0001}, {"id0_rmse", 0.0002}, {"gain_over_id0", 0.5},
+                                                {"generations", 10}}},
+                                     {"timing", {{"seconds", 8.0}, {"search_seconds", 7.5}}}});
+  const fs::path n = model("model-nmf.h5", "nmf bytes", 8);
+  const io::Json r = build_report({dir_ / "homography.json", {},
+                                   {{"svd-ga", m, evaluation("ga", m, 0.02), {}}, {"nmf", n, evaluation("nmf", n, 0.03), {}}}});
+  const io::Json& g = r["methods"][0]["search"];
+  EXPECT_EQ(g["transform_id"], 3);
+  EXPECT_DOUBLE_EQ(g["gain_over_id0"].get<double>(), 0.5);
+  EXPECT_DOUBLE_EQ(g["search_seconds"].get<double>(), 7.5);
+  EXPECT_TRUE(r["methods"][1]["search"].is_null());
+  EXPECT_THAT(report_markdown(r), HasSubstr("svd-ga: the search of transform ID3 (10 generations, 7.5 s) lowered "
+                                            "the RMSE by 50% against ID0's"));
+}
+
 TEST_F(ReportTest, WithoutTruthTheTruthFieldsAreNull) {
   write_json(dir_ / "homography.json", {{"schema", "homography/1"}, {"stats", {{"rms_px", 0.2}}}});
   const fs::path m = model("model-nmf.h5", "model bytes", 8);

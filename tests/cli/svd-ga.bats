@@ -69,8 +69,12 @@ assert s["factored_bytes"] == 3 * 2 * (1024 + 1 + 225) * 4, s
 assert s["factored_bytes_double"] == 2 * s["factored_bytes"], s
 assert abs(s["compression_ratio"] - s["factored_bytes"] / s["original_bytes"]) < 1e-12, s
 assert s["evaluations"] > 8 and 1 <= s["generations"] <= 4, s
-id0, id3 = (json.load(open(f))["stats"]["rmse"] for f in ("id0.h5.json", "id3.h5.json"))
-assert id3 < id0, (id3, id0)
+id0, id3 = (json.load(open(f))["stats"] for f in ("id0.h5.json", "id3.h5.json"))
+assert id3["rmse"] < id0["rmse"], (id3, id0)
+# Each manifest says what its search bought against ID0's fit of the same terms.
+assert id0["gain_over_id0"] == 0 and id0["id0_rmse"] == id0["rmse"], id0
+assert abs(id3["id0_rmse"] - id0["rmse"]) < 1e-4 * id0["rmse"], (id3, id0)
+assert abs(id3["gain_over_id0"] - (1 - id3["rmse"] / id3["id0_rmse"])) < 1e-12, id3
 PY
 }
 

@@ -105,6 +105,8 @@ int main(int argc, char** argv) {
                  {"rmse", s.rmse},
                  {"search_rmse", s.search_rmse},
                  {"ga_rmse", s.ga_rmse},
+                 {"id0_rmse", s.id0_rmse},
+                 {"gain_over_id0", s.gain_over_id0},
                  {"generations", s.generations},
                  {"stopped_by", s.stopped_by},
                  {"evaluations", s.evaluations},
