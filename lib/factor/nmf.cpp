@@ -14,6 +14,7 @@
 #include <future>
 #include <memory>
 
+#include "util/denormals.h"
 #include "util/error.h"
 #include "util/rng.h"
 
@@ -417,6 +418,7 @@ class Engine {
       const float* R = src_.block(by);
 #pragma omp parallel for schedule(static)
       for (int bx = 0; bx < g_.ntx; ++bx) {
+        const DenormalsAsZero daz;  // util/denormals.h: every thread alike
         Workspace& w = ws_[omp_get_thread_num()];
         const Tile t = tile_at(g_, by, bx);
         const int no = t.no();
@@ -446,9 +448,13 @@ class Engine {
 
   // H <- H .* (F^T Rd) ./ (F^T ((F H) .* G)) from the last pass(.., true).
   void update_h() {
-#pragma omp parallel for schedule(static)
-    for (std::ptrdiff_t j = 0; j < std::ptrdiff_t(H_.size()); ++j)
-      H_[j] *= num_[j] / std::max(den_[j], kTiny);
+#pragma omp parallel
+    {
+      const DenormalsAsZero daz;
+#pragma omp for schedule(static)
+      for (std::ptrdiff_t j = 0; j < std::ptrdiff_t(H_.size()); ++j)
+        H_[j] *= num_[j] / std::max(den_[j], kTiny);
+    }
   }
 
   std::vector<float>& F() {
@@ -582,6 +588,7 @@ class Engine {
     const std::size_t nt = g_.N * g_.T;
 #pragma omp parallel for schedule(static)
     for (int ct = 0; ct < 3 * g_.T; ++ct) {
+      const DenormalsAsZero daz;
       const int c = ct / g_.T, k = ct % g_.T;
       float* num = num_.data() + c * nt + std::size_t(k) * g_.N;
       float* den = den_.data() + c * nt + std::size_t(k) * g_.N;
