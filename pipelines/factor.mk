@@ -36,10 +36,10 @@ RESPONSES_ERROR ?=
 # cluster: one cluster per basis material of the sample.
 CLUSTERS ?= 1
 CLUSTER_KERNEL ?= mean
-CLUSTER_EPS ?= 0.001
+CLUSTER_EPS ?= 0.0001
 # nmf
 TERMS ?= 16
-NMF_ITERATIONS ?= 100
+NMF_ITERATIONS ?= 400
 NMF_TOLERANCE ?= 0.0001
 NMF_EPS ?= 0.0001
 

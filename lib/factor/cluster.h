@@ -113,9 +113,11 @@ struct ClusterOptions {
   FeatureOptions feature;
   KMeansOptions kmeans;
   std::string kernel_mode = "mean";  // "mean" or "max" of the members' responses
-  // Floor of g_c relative to its per-channel maximum. 1e-3 keeps the weights W = 1/sqrt(G)
-  // of the factorisation within a factor of about 32 of their value at the peak.
-  double eps = 1e-3;
+  // Floor of g_c relative to its per-channel maximum. 1e-4 keeps the weights W = 1/sqrt(G)
+  // of the factorisation within a factor of 100 of their value at the peak; 1e-3 (a factor of
+  // about 32) cost nmf 1.1 to 2.5 times its error on every catalogue material
+  // (bench/nmf-convergence.sh, docs/nmf.md).
+  double eps = 1e-4;
 
   bool IsValid(std::string* error) const;
 };

@@ -31,7 +31,9 @@ namespace tl::factor {
 
 struct NmfOptions {
   int terms = 16;                 // T
-  int iterations = 100;           // at most this many (H, F) update pairs
+  // At most this many (H, F) update pairs: the multiplicative updates are far from converged
+  // at 100 (docs/nmf.md: 400 reach within 4 to 25% of 1000's error, 100 within 2 to 5 times).
+  int iterations = 400;
   double tolerance = 1e-4;        // stop when E changes by less than this fraction (every channel)
   std::uint64_t seed = 1;         // of the random initial F and H
   std::size_t memory_budget = 0;  // bytes; 0: default_memory_budget()
