@@ -1,6 +1,7 @@
 #pragma once
 // Test fixtures shared by the factor tests: small responses.h5 files from a formula.
 
+#include <cmath>
 #include <cstdint>
 #include <filesystem>
 #include <functional>
@@ -22,6 +23,11 @@ inline responses::Info grid(int w, int h, int k) {
 }
 
 using ValueFn = std::function<float(int x, int y, int dx, int dy, int c)>;
+
+// A smooth response that brightens across the grid, a Gaussian fall-off, and per-channel scale.
+inline float smooth_value(int x, int y, int dx, int dy, int c) {
+  return float((1 + 0.1 * x + 0.05 * y) * std::exp(-0.4 * (dx * dx + dy * dy)) * (1 + 0.2 * c));
+}
 
 // All responses of `info` from `value`, [H][W][K][K][3].
 inline std::vector<float> responses_of(const responses::Info& info, const ValueFn& value) {

@@ -51,16 +51,14 @@ TEST_F(Projections, AnImageIsResizedOntoTheGridFromSrgb) {
   EXPECT_NEAR(p.light.at(6, 2, 0), 1.0, 1e-6);
 }
 
-// value(x, y, d) scaled: a model k times the reference relights k times as bright.
-float value(int x, int y, int dx, int dy, int c) {
-  return float((1 + 0.1 * x + 0.05 * y) * std::exp(-0.4 * (dx * dx + dy * dy)) * (1 + 0.2 * c));
-}
+// A model k times the reference relights k times as bright.
+using factor::testing::smooth_value;
 
 TEST_F(Projections, RelightingErrorIsZeroForTheReferenceAndTheScaleOfAScaledModel) {
   const auto info = grid(12, 10, 5);
-  factor::testing::write_responses(dir_ / "r.h5", info, value);
+  factor::testing::write_responses(dir_ / "r.h5", info, smooth_value);
   factor::testing::write_responses(dir_ / "s.h5", info, [](int x, int y, int dx, int dy, int c) {
-    return 1.1f * value(x, y, dx, dy, c);
+    return 1.1f * smooth_value(x, y, dx, dy, c);
   });
   const factor::ResponsesModel reference(dir_ / "r.h5"), scaled_model(dir_ / "s.h5");
   const auto set = standard_projections(info);
@@ -75,7 +73,7 @@ TEST_F(Projections, RelightingErrorIsZeroForTheReferenceAndTheScaleOfAScaledMode
   EXPECT_EQ(j["projections"][1]["name"], "stripes-2");
   EXPECT_NEAR(j["mean"].get<double>(), 0.1, 1e-5);
   // Another grid is refused.
-  factor::testing::write_responses(dir_ / "o.h5", grid(12, 9, 5), value);
+  factor::testing::write_responses(dir_ / "o.h5", grid(12, 9, 5), smooth_value);
   const factor::ResponsesModel other(dir_ / "o.h5");
   EXPECT_THROW(evaluate_relighting(other, reference, set), Error);
 }

@@ -23,9 +23,7 @@ using ::testing::HasSubstr;
 
 using test_support::error_message;
 
-float value(int x, int y, int dx, int dy, int c) {
-  return float((1 + 0.1 * x + 0.05 * y) * std::exp(-0.4 * (dx * dx + dy * dy)) * (1 + 0.2 * c));
-}
+using factor::testing::smooth_value;
 
 class RelightTest : public test_support::TempDirTest {
  protected:
@@ -38,7 +36,7 @@ class RelightTest : public test_support::TempDirTest {
     TempDirTest::TearDown();
   }
   fs::path responses(const responses::Info& info) {
-    factor::testing::write_responses(dir_ / "r.h5", info, value);
+    factor::testing::write_responses(dir_ / "r.h5", info, smooth_value);
     return dir_ / "r.h5";
   }
   int threads_ = 1;
@@ -67,7 +65,7 @@ TEST_F(RelightTest, MatchesTheSumOverEntryPointsDirectly) {
           for (int ys = 0; ys < 7; ++ys)
             for (int xs = 0; xs < 9; ++xs)
               if (std::abs(xo - xs) <= 2 && std::abs(yo - ys) <= 2)
-                sum += light->at(xs, ys, c) * value(xs, ys, xo - xs, yo - ys, c);
+                sum += light->at(xs, ys, c) * smooth_value(xs, ys, xo - xs, yo - ys, c);
           EXPECT_NEAR(lo.at(xo, yo, c), sum, 1e-5 * sum);
         }
   }
@@ -84,7 +82,7 @@ TEST_F(RelightTest, OneLitPointShowsItsResponseInsideTheGrid) {
       for (int c = 0; c < 3; ++c) {
         const int dx = x - 1, dy = y - 6;
         const float expected =
-            std::abs(dx) <= 2 && std::abs(dy) <= 2 ? 2.0f * value(1, 6, dx, dy, c) : 0.0f;
+            std::abs(dx) <= 2 && std::abs(dy) <= 2 ? 2.0f * smooth_value(1, 6, dx, dy, c) : 0.0f;
         EXPECT_FLOAT_EQ(lo.at(x, y, c), expected) << x << "," << y;
       }
 }

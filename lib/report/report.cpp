@@ -263,7 +263,7 @@ std::string report_markdown(const io::Json& report) {
     if (g.is_null() || g["transform_id"] == 0) continue;
     s << "\n" << m["name"].get<std::string>() << ": the search of transform ID" << g["transform_id"].dump() << " ("
       << g["generations"].dump() << " generations, " << num(g["search_seconds"], "%.1f")
-      << " s) lowered the RMSE by " << num(g["gain_over_id0"].is_number() ? io::Json(100 * g["gain_over_id0"].get<double>()) : g["gain_over_id0"], "%.3g")
+      << " s) lowered the RMSE by " << num(100 * g["gain_over_id0"].get<double>(), "%.3g")
       << "% against ID0's (no transformation: " << num(g["id0_rmse"], "%.6g") << ")\n";
   }
   // Relighting: each model's sample against the measured one's under the same projection.

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "camera/psf.h"
+#include "factor/test_responses.h"
 #include "support/test_util.h"
 
 namespace tl::responses {
@@ -28,15 +29,7 @@ double truth(int px, int py, int dx, int dy, int c) {
   return albedo * std::exp(-r / reach) / (reach * reach);
 }
 
-Info grid() {
-  Info info;
-  info.width = kW;
-  info.height = kH;
-  info.kernel_size = kK;
-  info.roi = {10, 20, kW, kH};
-  info.pixel_pitch_mm = 0.1;
-  return info;
-}
+Info grid() { return factor::testing::grid(kW, kH, kK); }
 
 // The measured responses: sum_e w(ex) w(ey) R'(p + e, d - e); with `lost` the light beyond
 // the grid enters nothing.
