@@ -39,7 +39,8 @@ CLUSTER_KERNEL ?= mean
 CLUSTER_EPS ?= 0.0001
 # nmf
 TERMS ?= 16
-NMF_ITERATIONS ?= 400
+NMF_SCHEME ?= cd
+NMF_ITERATIONS ?= 100
 NMF_TOLERANCE ?= 0.0001
 NMF_EPS ?= 0.0001
 
@@ -62,7 +63,7 @@ RELIGHT_IMAGE ?= $(if $(wildcard $(OUT)/patterns/patterns.json),$(OUT)/patterns/
 NATURAL_IMAGE ?= $(TL_ROOT)/examples/projections/astronaut.png
 
 cluster_params = {"clusters": $(CLUSTERS), "kernel": "$(CLUSTER_KERNEL)", "eps": $(CLUSTER_EPS), "seed": $(SEED)}
-nmf_params = {"terms": $(TERMS), "iterations": $(NMF_ITERATIONS), "tolerance": $(NMF_TOLERANCE), "eps": $(NMF_EPS), "seed": $(SEED)}
+nmf_params = {"terms": $(TERMS), "scheme": "$(NMF_SCHEME)", "iterations": $(NMF_ITERATIONS), "tolerance": $(NMF_TOLERANCE), "eps": $(NMF_EPS), "seed": $(SEED)}
 svdga_params = {"terms": $(SVDGA_TERMS), "transform": $(if $(filter no,$(SVDGA_SEARCH)),0,$(SVDGA_TRANSFORM)), "algorithm": "$(SVDGA_ALGORITHM)", "population": $(SVDGA_POPULATION), "generations": $(SVDGA_GENERATIONS), "stall": $(SVDGA_STALL), "seed": $(SEED)}
 $(foreach step,cluster nmf svdga,$(call keep-params,$(step)))
 

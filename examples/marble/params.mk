@@ -19,4 +19,4 @@ SETTLE ?= 0
 # Factorisation: marble is one basis material with veins (Peers et al.: C = 1).
 CLUSTERS ?= 1
 TERMS ?= 8
-NMF_ITERATIONS ?= 400
+NMF_ITERATIONS ?= 100

@@ -43,6 +43,13 @@ namespace tl::factor {
 namespace {
 
 constexpr float kTiny = 1e-30f;  // smallest denominator of an update
+// Coordinate descent: sweeps over the terms per row of F or column of H and half-step, and the
+// least value an entry takes. With exact zeros, a term that is 0 both in F over a region and in
+// H over the exits it reaches has a zero gradient on both sides and could never come back;
+// above a floor its coordinate step is the exact minimiser, g / d with both ~ the floor. The
+// floor is negligible at the scale of F H ~ Rd / G ~ 1.
+constexpr int kSweeps = 8;
+constexpr float kCdFloor = 1e-12f;
 // Resident memory of the process beyond what the factorisation allocates: shared libraries,
 // HDF5's chunk cache (4 rows of /responses), OpenBLAS's packing buffers.
 constexpr std::size_t kBaseline = 32u << 20;
@@ -326,12 +333,80 @@ WindowKernels window_kernels() {
   return {window_generic<true, true>, window_generic<true, false>, window_generic<false, true>};
 }
 
+// A = sum_j w_j f_j f_j^T (T x T, full) over the m vectors f_j = rows[j][0..T), in order. By
+// hand rather than by gathering sqrt(w) f into a matrix for ssyrk: at these sizes (T = 8 to
+// 64, m <= K^2) the gather and one BLAS call per point cost more than the arithmetic
+// (measured on the demo, T = 8: 18.6 ms per iteration with ssyrk, 11 ms with this).
+void gram_generic(const float* const* rows, const float* w, int m, int T, float* A) {
+  std::fill_n(A, std::size_t(T) * T, 0.0f);
+  for (int j = 0; j < m; ++j) {
+    const float* __restrict f = rows[j];
+    for (int a = 0; a < T; ++a) {
+      const float fa = w[j] * f[a];
+      float* __restrict row = A + std::size_t(a) * T;
+#pragma omp simd
+      for (int k = 0; k < T; ++k) row[k] += fa * f[k];
+    }
+  }
+}
+
+// The same with an 8 x 8 block of A in registers at a time, blocks on and above the diagonal.
+__attribute__((target("avx2,fma"))) void gram_avx2(const float* const* rows, const float* w, int m,
+                                                   int T, float* A) {
+  alignas(32) static constexpr std::int32_t kLanes[16] = {-1, -1, -1, -1, -1, -1, -1, -1,
+                                                          0,  0,  0,  0,  0,  0,  0,  0};
+  for (int k0 = 0; k0 < T; k0 += 8) {
+    const int kn = std::min(8, T - k0);
+    const __m256i mask = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLanes + 8 - kn));
+    for (int a0 = 0; a0 <= k0; a0 += 8) {
+      const int an = std::min(8, T - a0);
+      __m256 acc[8];
+      for (auto& v : acc) v = _mm256_setzero_ps();
+      if (an == 8) {  // unconditional, so that the compiler keeps acc in registers
+        for (int j = 0; j < m; ++j) {
+          const float* f = rows[j];
+          const __m256 wv = _mm256_mul_ps(_mm256_set1_ps(w[j]), _mm256_maskload_ps(f + k0, mask));
+#pragma GCC unroll 8
+          for (int a = 0; a < 8; ++a)
+            acc[a] = _mm256_fmadd_ps(_mm256_broadcast_ss(f + a0 + a), wv, acc[a]);
+        }
+      } else {
+        for (int j = 0; j < m; ++j) {
+          const float* f = rows[j];
+          const __m256 wv = _mm256_mul_ps(_mm256_set1_ps(w[j]), _mm256_maskload_ps(f + k0, mask));
+          for (int a = 0; a < an; ++a)
+            acc[a] = _mm256_fmadd_ps(_mm256_broadcast_ss(f + a0 + a), wv, acc[a]);
+        }
+      }
+      for (int a = 0; a < an; ++a)
+        _mm256_maskstore_ps(A + std::size_t(a0 + a) * T + k0, mask, acc[a]);
+    }
+  }
+  for (int a = 0; a < T; ++a)  // the blocks below the diagonal
+    for (int k = 0; k < a; ++k)
+      if (k / 8 < a / 8) A[std::size_t(a) * T + k] = A[std::size_t(k) * T + a];
+}
+
+using GramFn = void (*)(const float* const*, const float*, int, int, float*);
+GramFn gram_kernel() {
+  if (!portable_only && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
+    return gram_avx2;
+  return gram_generic;
+}
+
 // Per-thread scratch of one tile and channel.
 struct Workspace {
   std::vector<float> fi;    // F_I: ni x T
   std::vector<float> ho;    // H_O: T x no
   std::vector<float> band;  // [R | Q]: ni x 2 no
   std::vector<float> nf;    // [R H^T ; Q H^T]: 2 ni x T
+  // Coordinate descent: H_O transposed (no x T), one point's window as factor rows and
+  // weights, its Gram matrix (T x T).
+  std::vector<float> hot;
+  std::vector<const float*> rows;
+  std::vector<float> weights;
+  std::vector<float> gram;
+  std::vector<float> column;  // one column of H and its b_o
   // The layout the R rows were last cleared for: tile shape, window offsets, stride. Tiles of
   // the same layout put their windows in the same places, so the zeros around them stay.
   std::array<int, 7> cleared{};
@@ -350,8 +425,12 @@ void clear_r(Workspace& w, const Tile& t, int ld) {
 class Engine {
  public:
   Engine(const Geometry& g, const NmfKernels& k, const std::vector<std::uint8_t>& valid,
-         Source& src, std::uint64_t seed, int threads)
-      : g_(g), labels_(k.labels), src_(src), window_(window_kernels()) {
+         Source& src, std::uint64_t seed, int threads, NmfScheme scheme)
+      : g_(g),
+        labels_(k.labels),
+        src_(src),
+        window_(window_kernels()),
+        cd_buffers_(scheme == NmfScheme::kCoordinate) {
     use_.resize(g.N);
     for (std::size_t p = 0; p < g.N; ++p) use_[p] = valid[p] && labels_[p] >= 0;
     // 1/g per window entry, and g row by row with `pad_` zeros on both sides, so that one
@@ -367,6 +446,14 @@ class Engine {
           inv_[(std::size_t(l) * 3 + c) * g.KK + j] = 1.0f / v;
           padded_[((std::size_t(l) * 3 + c) * g.K + j / g.K) * pad_len_ + pad_ + j % g.K] = v;
         }
+    if (cd_buffers_) {
+      g_plain_.resize(inv_.size());
+      for (int l = 0; l < k.count; ++l)
+        for (int c = 0; c < 3; ++c)
+          for (std::size_t j = 0; j < g.KK; ++j)
+            g_plain_[(std::size_t(l) * 3 + c) * g.KK + j] =
+                k.kernels[(std::size_t(l) * g.KK + j) * 3 + c];
+    }
     const std::size_t nt = g.N * g.T;
     F_.resize(3 * nt);
     H_.resize(3 * nt);
@@ -394,6 +481,13 @@ class Engine {
       w.ho.resize(std::size_t(g.T) * g.max_no);
       w.band.resize(std::size_t(2) * g.max_ni * g.max_no);
       w.nf.resize(std::size_t(2) * g.max_ni * g.T);
+      if (cd_buffers_) {
+        w.hot.resize(std::size_t(g.max_no) * g.T);
+        w.rows.resize(g.KK);
+        w.weights.resize(g.KK);
+        w.gram.resize(std::size_t(g.T) * g.T);
+        w.column.resize(2 * std::size_t(g.T));
+      }
     }
   }
 
@@ -426,9 +520,12 @@ class Engine {
         for (int c = 0; c < 3; ++c) {
           gather(t, c, w);
           if (update_f) {
-            product(t, w);
+            if (!cd_) product(t, w);  // coordinate descent uses R only
             band(t, c, R, w, kCopy);
-            update_rows(t, c, w);
+            if (cd_)
+              solve_rows(t, c, w);
+            else
+              update_rows(t, c, w);
           }
           product(t, w);
           tile_err_[bx * 3 + c] = band(t, c, R, w, update_f ? kSums : kCopyAndSums);
@@ -446,8 +543,14 @@ class Engine {
     return E;
   }
 
-  // H <- H .* (F^T Rd) ./ (F^T ((F H) .* G)) from the last pass(.., true).
+  // Coordinate descent (true) or multiplicative updates for the next iterations.
+  void set_cd(bool on) {
+    cd_ = on && cd_buffers_;
+  }
+  // H <- H .* (F^T Rd) ./ (F^T ((F H) .* G)) from the last pass(.., true), or with coordinate
+  // descent each column of H minimised over (solve_columns).
   void update_h() {
+    if (cd_) return solve_columns();
 #pragma omp parallel
     {
       const DenormalsAsZero daz;
@@ -500,6 +603,102 @@ class Engine {
         const float* den = w.nf.data() + std::size_t(ni + i) * g_.T;
         float* fi = w.fi.data() + std::size_t(i) * g_.T;
         for (int k = 0; k < g_.T; ++k) fi[k] = f[k] *= num[k] / std::max(den[k], kTiny);
+      }
+  }
+
+  // Coordinate descent's F half for the tile's rows. With H fixed, E separates over the rows
+  // of F: row i minimises f^T A_i f - 2 f^T b_i over f >= 0, with
+  //   A_i = sum_o G_io h_o h_o^T   (o over the window of i),   b_i = sum_o Rd_io h_o = (R H^T)_i.
+  // b_i comes from the responses (one sgemm per tile); A_i from H and the kernel alone.
+  void solve_rows(const Tile& t, int c, Workspace& w) {
+    const int ni = t.ni(), no = t.no(), T = g_.T, K = g_.K, r = g_.r;
+    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasTrans, ni, T, no, 1.0f, w.band.data(), 2 * no,
+                w.ho.data(), no, 0.0f, w.nf.data(), T);
+    for (int o = 0; o < no; ++o)
+      for (int k = 0; k < T; ++k) w.hot[std::size_t(o) * T + k] = w.ho[std::size_t(k) * no + o];
+    const std::size_t nt = g_.N * T;
+    for (int jy = 0; jy < t.by; ++jy)
+      for (int jx = 0; jx < t.bx; ++jx) {
+        const int i = jy * t.bx + jx, y = t.ty + jy, x = t.tx + jx;
+        const std::size_t p = std::size_t(y) * g_.W + x;
+        float* f = F_.data() + c * nt + p * T;
+        float* fi = w.fi.data() + std::size_t(i) * T;
+        if (!use_[p]) continue;  // F stays 0
+        const int wy0 = std::max(0, y - r - t.oy0), wy1 = std::min(t.oh, y + r + 1 - t.oy0);
+        const int shift = t.ox0 - x + r;
+        const int lo = std::max(0, -shift), hi = std::min(t.ow, K - shift);
+        const float* gk = g_plain_.data() + (std::size_t(labels_[p]) * 3 + c) * g_.KK;
+        int m = 0;  // window entries inside the grid
+        for (int row = wy0; row < wy1; ++row) {
+          const float* s = gk + std::size_t(t.oy0 + row - y + r) * K + shift;
+          for (int ox = lo; ox < hi; ++ox, ++m) {
+            w.rows[m] = w.hot.data() + (std::size_t(row) * t.ow + ox) * T;
+            w.weights[m] = s[ox];
+          }
+        }
+        gram_(w.rows.data(), w.weights.data(), m, T, w.gram.data());
+        nnls(w.gram.data(), w.nf.data() + std::size_t(i) * T, f, T);
+        std::copy_n(f, T, fi);
+      }
+  }
+
+  // Coordinate descent's H half: with F fixed, column o of H minimises h^T A_o h - 2 h^T b_o,
+  //   A_o = sum_i G_io f_i f_i^T   (i over the points whose window holds o),  b_o = (F^T Rd)_o,
+  // b_o from the last pass, A_o from F and the kernels alone (Z^T Z, Z's rows sqrt(g) f_i).
+  // Columns are independent, so the result does not depend on the thread count.
+  void solve_columns() {
+    const int T = g_.T, K = g_.K, r = g_.r, W = g_.W;
+    const std::size_t nt = g_.N * T;
+#pragma omp parallel
+    {
+      const DenormalsAsZero daz;
+      Workspace& w = ws_[omp_get_thread_num()];
+      float* col = w.column.data();
+      float* rhs = col + g_.T;
+      for (int c = 0; c < 3; ++c) {
+#pragma omp for schedule(dynamic, 64)
+        for (std::ptrdiff_t o = 0; o < std::ptrdiff_t(g_.N); ++o) {
+          const int oy = int(o / W), ox = int(o % W);
+          int m = 0;
+          for (int dy = -r; dy <= r; ++dy) {
+            const int iy = oy - dy;
+            if (iy < 0 || iy >= g_.Hh) continue;
+            for (int dx = -r; dx <= r; ++dx) {
+              const int ix = ox - dx;
+              if (ix < 0 || ix >= W) continue;
+              const std::size_t i = std::size_t(iy) * W + ix;
+              if (!use_[i]) continue;
+              w.weights[m] = g_plain_[(std::size_t(labels_[i]) * 3 + c) * g_.KK +
+                                      std::size_t(dy + r) * K + (dx + r)];
+              w.rows[m] = F_.data() + c * nt + i * T;
+              ++m;
+            }
+          }
+          if (m == 0) continue;  // no measured point reaches o: nothing constrains H there
+          gram_(w.rows.data(), w.weights.data(), m, T, w.gram.data());
+          for (int k = 0; k < T; ++k) {
+            col[k] = H_[c * nt + std::size_t(k) * g_.N + o];
+            rhs[k] = num_[c * nt + std::size_t(k) * g_.N + o];
+          }
+          nnls(w.gram.data(), rhs, col, T);
+          for (int k = 0; k < T; ++k) H_[c * nt + std::size_t(k) * g_.N + o] = col[k];
+        }
+      }
+    }
+  }
+
+  // min x^T A x - 2 b^T x over x >= kCdFloor from x (A: a T x T PSD matrix), by cyclic exact
+  // coordinate minimisation: each step lowers the objective or leaves it, so the factorisation's E
+  // never increases. A fixed number of sweeps keeps the result independent of timing; the Gram
+  // matrix costs K^2 T^2, a sweep only T^2.
+  static void nnls(const float* A, const float* b, float* x, int T) {
+    for (int sweep = 0; sweep < kSweeps; ++sweep)
+      for (int a = 0; a < T; ++a) {
+        const float d = A[a * T + a];
+        if (!(d > 0)) continue;
+        float g = b[a];
+        for (int k = 0; k < T; ++k) g -= A[a * T + k] * x[k];
+        x[a] = std::max(kCdFloor, x[a] + g / d);
       }
   }
 
@@ -626,6 +825,10 @@ class Engine {
   std::vector<double> tile_err_;     // [tile of the block row][rgb]
   std::vector<Workspace> ws_;
   WindowKernels window_;
+  bool cd_buffers_ = false;  // the scheme is coordinate descent (its scratch is allocated)
+  bool cd_ = false;          // coordinate descent now, instead of multiplicative updates
+  GramFn gram_ = gram_kernel();
+  std::vector<float> g_plain_;  // coordinate descent: g, [C][rgb][K*K]
 };
 
 bool converged(const std::array<double, 3>& before, const std::array<double, 3>& now,
@@ -656,6 +859,20 @@ void use_portable_kernels(bool on) {
   portable_only = on;
 }
 }  // namespace detail
+
+const char* scheme_name(NmfScheme s) {
+  return s == NmfScheme::kCoordinate ? "cd" : "mu";
+}
+
+bool parse_scheme(const std::string& name, NmfScheme* out) {
+  if (name == "mu")
+    *out = NmfScheme::kMultiplicative;
+  else if (name == "cd")
+    *out = NmfScheme::kCoordinate;
+  else
+    return false;
+  return true;
+}
 
 bool NmfOptions::IsValid(std::string* error) const {
   auto fail = [error](std::string m) {
@@ -803,7 +1020,7 @@ NmfResult factor_nmf(const responses::Reader& r, const NmfKernels& k, const NmfO
   else
     src = std::make_unique<MemorySource>(r, g, scaled(progress, 0.0, 0.05));
   const std::vector<std::uint8_t> valid = r.valid();
-  Engine e(g, k, valid, *src, opt.seed, threads);
+  Engine e(g, k, valid, *src, opt.seed, threads, opt.scheme);
 
   NmfResult result;
   NmfModelData& m = result.model;
@@ -817,6 +1034,7 @@ NmfResult factor_nmf(const responses::Reader& r, const NmfKernels& k, const NmfO
     const auto it_start = Clock::now();
     const double cpu_start = process_cpu_seconds();
     const bool last = it == opt.iterations;
+    e.set_cd(opt.scheme == NmfScheme::kCoordinate && it > kCoordinateWarmUp);
     e.update_h();
     const std::array<double, 3> E = e.pass(true, !last);
     iteration_seconds += std::chrono::duration<double>(Clock::now() - it_start).count();

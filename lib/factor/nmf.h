@@ -29,15 +29,42 @@
 
 namespace tl::factor {
 
+// How the factors move each iteration.
+//   kMultiplicative: the updates above (Peers et al. 2006).
+//   kCoordinate:     block coordinate descent. With H fixed, E separates over the rows of F:
+//                    row i minimises f^T A_i f - 2 f^T b_i over f >= 0, with
+//                      A_i = sum_o G_io h_o h_o^T,   b_i = sum_o Rd_io h_o   (o: i's window),
+//                    and with F fixed, column o of H likewise with A_o = sum_i G_io f_i f_i^T,
+//                    b_o = sum_i Rd_io f_i. The b's are the numerators of the multiplicative
+//                    updates (the same pass over the responses); the T x T Gram matrices need
+//                    only the factors and the kernels, so the streamed mode is unchanged.
+//                    Each small problem takes a fixed number of exact coordinate sweeps from
+//                    the current value, so E never increases either. An iteration costs about
+//                    5x a multiplicative one at T = 8 and moves far further (docs/nmf.md).
+enum class NmfScheme { kMultiplicative, kCoordinate };
+
+// Coordinate descent starts after this many multiplicative iterations. From the random start
+// its exact steps commit early to a basin: on data of the model's form it settled in two of
+// three channels at 1e-3 of the initial error where the multiplicative updates reach 1e-6;
+// after ten of them it reaches 1e-11 (nmf_test.cpp). On the catalogue the warm-up costs a few
+// iterations' worth of time (docs/nmf.md).
+inline constexpr int kCoordinateWarmUp = 10;
+
+// "mu", "cd"; the parser returns false for anything else.
+const char* scheme_name(NmfScheme s);
+bool parse_scheme(const std::string& name, NmfScheme* out);
+
 struct NmfOptions {
-  int terms = 16;                 // T
-  // At most this many (H, F) update pairs: the multiplicative updates are far from converged
-  // at 100 (docs/nmf.md: 400 reach within 4 to 25% of 1000's error, 100 within 2 to 5 times).
-  int iterations = 400;
+  int terms = 16;  // T
+  // At most this many (H, F) update pairs. docs/nmf.md: coordinate descent reaches the error
+  // of 1000 multiplicative iterations in 9 to 34 and keeps falling to 100; the multiplicative
+  // updates alone are far from converged at 100 (400 come within 4 to 25% of 1000's error).
+  int iterations = 100;
   double tolerance = 1e-4;        // stop when E changes by less than this fraction (every channel)
   std::uint64_t seed = 1;         // of the random initial F and H
   std::size_t memory_budget = 0;  // bytes; 0: default_memory_budget()
   int tile = 8;  // b: entry points per tile edge (speed and memory only; results by rounding)
+  NmfScheme scheme = NmfScheme::kCoordinate;
 
   // False with a message for T < 1, iterations < 1, tolerance < 0 or not finite, tile < 1.
   bool IsValid(std::string* error) const;

@@ -10,9 +10,9 @@
 #include <limits>
 
 #include "io/atomic.h"
+#include "support/test_util.h"
 #include "util/error.h"
 #include "util/rng.h"
-#include "support/test_util.h"
 
 namespace tl::factor {
 namespace {
@@ -112,44 +112,53 @@ class NmfTest : public test_support::TempDirTest {
   int threads_ = 1;
 };
 
+constexpr NmfScheme kSchemes[] = {NmfScheme::kMultiplicative, NmfScheme::kCoordinate};
+
 TEST_F(NmfTest, RecoversDataOfTheModelsForm) {
   const Exact e;  // 16 x 16 points, K = 7, T = 3, two clusters
   const fs::path path = write_exact(e);
   const responses::Reader r(path);
-  NmfOptions opt;
-  opt.terms = 3;
-  opt.iterations = 4000;
-  opt.tolerance = 0;
-  opt.tile = 5;
-  const NmfResult res = factor_nmf(r, e.k, opt);
-  EXPECT_EQ(res.summary.responses, 256u);
-  EXPECT_FALSE(res.summary.streamed);
-  // The whole data set and the average response to 1e-3. Multiplicative updates converge
-  // sublinearly; the slowest responses (beside the stripes' edges) are at ~2e-3 after 4000
-  // iterations.
-  double err = 0, ref = 0;
-  std::vector<float> data(r.info().row_floats() * 16), out(r.info().window() * 3);
-  r.read_rows(0, 16, data);
-  const auto model = make_nmf_model(res.model);
-  for (int y = 0; y < 16; ++y)
-    for (int x = 0; x < 16; ++x) {
-      model->response(x, y, out);
-      for (int dy = -3; dy <= 3; ++dy)
-        for (int dx = -3; dx <= 3; ++dx)
-          for (int c = 0; c < 3; ++c) {
-            if (!in_support(r.info(), x, y, dx, dy)) continue;
-            const std::size_t k = responses::window_index(7, dx, dy, c);
-            const double v = data[(y * 16 + x) * 147 + k];
-            err += (v - out[k]) * (v - out[k]);
-            ref += v * v;
-          }
-    }
-  EXPECT_LT(std::sqrt(err / ref), 1e-3) << res.summary.BriefReport();
-  EXPECT_LT(res.summary.relative_error_avg, 1e-3) << res.summary.BriefReport();
-  EXPECT_LT(res.summary.relative_error_max, 5e-3) << res.summary.BriefReport();
-  EXPECT_LT(res.model.error_history.back()[0], 1e-5 * res.summary.initial_error[0]);
-  std::printf("recovery: %s, overall %.2e\n", res.summary.BriefReport().c_str(),
-              std::sqrt(err / ref));
+  for (NmfScheme scheme : kSchemes) {
+    SCOPED_TRACE(scheme_name(scheme));
+    NmfOptions opt;
+    opt.terms = 3;
+    // Multiplicative updates converge sublinearly: the slowest responses (beside the stripes'
+    // edges) are at ~2e-3 after 4000 iterations. Coordinate descent gets there in far fewer.
+    opt.iterations = 4000;
+    opt.tolerance = 0;
+    opt.tile = 5;
+    opt.scheme = scheme;
+    const NmfResult res = factor_nmf(r, e.k, opt);
+    EXPECT_EQ(res.summary.responses, 256u);
+    EXPECT_FALSE(res.summary.streamed);
+    // The whole data set and the average response to 1e-3.
+    double err = 0, ref = 0;
+    std::vector<float> data(r.info().row_floats() * 16), out(r.info().window() * 3);
+    r.read_rows(0, 16, data);
+    const auto model = make_nmf_model(res.model);
+    for (int y = 0; y < 16; ++y)
+      for (int x = 0; x < 16; ++x) {
+        model->response(x, y, out);
+        for (int dy = -3; dy <= 3; ++dy)
+          for (int dx = -3; dx <= 3; ++dx)
+            for (int c = 0; c < 3; ++c) {
+              if (!in_support(r.info(), x, y, dx, dy)) continue;
+              const std::size_t k = responses::window_index(7, dx, dy, c);
+              const double v = data[(y * 16 + x) * 147 + k];
+              err += (v - out[k]) * (v - out[k]);
+              ref += v * v;
+            }
+      }
+    EXPECT_LT(std::sqrt(err / ref), 1e-3) << res.summary.BriefReport();
+    EXPECT_LT(res.summary.relative_error_avg, 1e-3) << res.summary.BriefReport();
+    EXPECT_LT(res.summary.relative_error_max, 5e-3) << res.summary.BriefReport();
+    EXPECT_LT(res.model.error_history.back()[0], 1e-5 * res.summary.initial_error[0]);
+    std::printf(
+        "recovery (%s): %s, overall %.2e, E %.3g of %.3g\n", scheme_name(scheme),
+        res.summary.BriefReport().c_str(), std::sqrt(err / ref),
+        res.summary.final_error[0] + res.summary.final_error[1] + res.summary.final_error[2],
+        res.summary.initial_error[0]);
+  }
 }
 
 TEST_F(NmfTest, WeightedErrorNeverIncreases) {
@@ -159,19 +168,32 @@ TEST_F(NmfTest, WeightedErrorNeverIncreases) {
   const responses::Reader r(write("noisy.h5", 12, 12, 5, [&](int x, int y, int dx, int dy, int c) {
     return e.value(x, y, dx, dy, c) * float(0.5 + rng.uniform());
   }));
-  NmfOptions opt;
-  opt.terms = 2;
-  opt.iterations = 60;
-  opt.tolerance = 0;
-  opt.tile = 4;
-  const NmfResult res = factor_nmf(r, e.k, opt);
-  ASSERT_EQ(res.model.error_history.size(), 60u);
-  std::array<double, 3> before = res.summary.initial_error;
-  for (const auto& now : res.model.error_history) {
-    for (int c = 0; c < 3; ++c) EXPECT_LE(now[c], before[c] * (1 + 1e-5)) << c;
-    before = now;
+  std::array<double, 3> last{};
+  for (NmfScheme scheme : kSchemes) {
+    SCOPED_TRACE(scheme_name(scheme));
+    NmfOptions opt;
+    opt.terms = 2;
+    opt.iterations = 60;
+    opt.tolerance = 0;
+    opt.tile = 4;
+    opt.scheme = scheme;
+    const NmfResult res = factor_nmf(r, e.k, opt);
+    ASSERT_EQ(res.model.error_history.size(), 60u);
+    std::array<double, 3> before = res.summary.initial_error;
+    for (const auto& now : res.model.error_history) {
+      for (int c = 0; c < 3; ++c) EXPECT_LE(now[c], before[c] * (1 + 1e-5)) << c;
+      before = now;
+    }
+    EXPECT_LT(res.model.error_history.back()[0], 0.5 * res.summary.initial_error[0]);
+    for (float v : res.model.F) EXPECT_GE(v, 0.0f);
+    for (float v : res.model.H) EXPECT_GE(v, 0.0f);
+    // From the same start, 60 iterations of coordinate descent end lower than 60
+    // multiplicative ones.
+    if (scheme == NmfScheme::kCoordinate) {
+      for (int c = 0; c < 3; ++c) EXPECT_LT(before[c], last[c]) << c;
+    }
+    last = before;
   }
-  EXPECT_LT(res.model.error_history.back()[0], 0.5 * res.summary.initial_error[0]);
 }
 
 TEST_F(NmfTest, TiledErrorsMatchADirectEvaluationOfTheModel) {
@@ -189,48 +211,51 @@ TEST_F(NmfTest, TiledErrorsMatchADirectEvaluationOfTheModel) {
   const responses::Reader r(path);
   std::vector<float> data(r.info().row_floats() * 11);
   r.read_rows(0, 11, data);
-  for (int tile : {1, 3, 4, 16}) {
-    NmfOptions opt;
-    opt.terms = 2;
-    opt.iterations = 5;
-    opt.tile = tile;
-    const NmfResult res = factor_nmf(r, e.k, opt);
-    const auto model = make_nmf_model(res.model);
-    std::array<double, 3> E{};
-    double rel_max = 0, sq = 0;
-    std::size_t entries = 0;
-    std::vector<float> out(r.info().window() * 3);
-    for (int y = 0; y < 11; ++y)
-      for (int x = 0; x < 11; ++x) {
-        model->response(x, y, out);
-        const std::size_t p = std::size_t(y) * 11 + x;
-        if (!valid[p]) {
-          for (float v : out) EXPECT_EQ(v, 0.0f);
-          continue;
-        }
-        double err = 0, ref = 0;
-        for (int dy = -2; dy <= 2; ++dy)
-          for (int dx = -2; dx <= 2; ++dx)
-            for (int c = 0; c < 3; ++c) {
-              const std::size_t k = responses::window_index(5, dx, dy, c);
-              if (!in_support(r.info(), x, y, dx, dy)) {
-                EXPECT_EQ(out[k], 0.0f);
-                continue;
+  for (NmfScheme scheme : kSchemes)
+    for (int tile : {1, 3, 4, 16}) {
+      SCOPED_TRACE(scheme_name(scheme));
+      NmfOptions opt;
+      opt.terms = 2;
+      opt.iterations = 5;
+      opt.tile = tile;
+      opt.scheme = scheme;
+      const NmfResult res = factor_nmf(r, e.k, opt);
+      const auto model = make_nmf_model(res.model);
+      std::array<double, 3> E{};
+      double rel_max = 0, sq = 0;
+      std::size_t entries = 0;
+      std::vector<float> out(r.info().window() * 3);
+      for (int y = 0; y < 11; ++y)
+        for (int x = 0; x < 11; ++x) {
+          model->response(x, y, out);
+          const std::size_t p = std::size_t(y) * 11 + x;
+          if (!valid[p]) {
+            for (float v : out) EXPECT_EQ(v, 0.0f);
+            continue;
+          }
+          double err = 0, ref = 0;
+          for (int dy = -2; dy <= 2; ++dy)
+            for (int dx = -2; dx <= 2; ++dx)
+              for (int c = 0; c < 3; ++c) {
+                const std::size_t k = responses::window_index(5, dx, dy, c);
+                if (!in_support(r.info(), x, y, dx, dy)) {
+                  EXPECT_EQ(out[k], 0.0f);
+                  continue;
+                }
+                const double d = double(data[p * 75 + k]) - out[k];
+                E[c] += d * d / e.k.kernels[e.k.labels[p] * 75 + k];
+                err += d * d;
+                ref += double(data[p * 75 + k]) * data[p * 75 + k];
+                ++entries;
               }
-              const double d = double(data[p * 75 + k]) - out[k];
-              E[c] += d * d / e.k.kernels[e.k.labels[p] * 75 + k];
-              err += d * d;
-              ref += double(data[p * 75 + k]) * data[p * 75 + k];
-              ++entries;
-            }
-        rel_max = std::max(rel_max, std::sqrt(err / ref));
-        sq += err;
-      }
-    for (int c = 0; c < 3; ++c) EXPECT_NEAR(res.summary.final_error[c] / E[c], 1.0, 1e-4) << tile;
-    EXPECT_NEAR(res.summary.relative_error_max / rel_max, 1.0, 1e-4) << tile;
-    EXPECT_NEAR(res.summary.rmse / std::sqrt(sq / entries), 1.0, 1e-4) << tile;
-    EXPECT_EQ(res.summary.responses, 118u);
-  }
+          rel_max = std::max(rel_max, std::sqrt(err / ref));
+          sq += err;
+        }
+      for (int c = 0; c < 3; ++c) EXPECT_NEAR(res.summary.final_error[c] / E[c], 1.0, 1e-4) << tile;
+      EXPECT_NEAR(res.summary.relative_error_max / rel_max, 1.0, 1e-4) << tile;
+      EXPECT_NEAR(res.summary.rmse / std::sqrt(sq / entries), 1.0, 1e-4) << tile;
+      EXPECT_EQ(res.summary.responses, 118u);
+    }
 }
 
 TEST_F(NmfTest, TiledUpdatesMatchADenseReference) {
@@ -253,6 +278,7 @@ TEST_F(NmfTest, TiledUpdatesMatchADenseReference) {
   opt.terms = 2;
   opt.tile = 4;
   opt.iterations = 1;
+  opt.scheme = NmfScheme::kMultiplicative;
   const NmfModelData first = factor_nmf(r, e.k, opt).model;
   opt.iterations = 2;
   const NmfModelData second = factor_nmf(r, e.k, opt).model;
@@ -301,77 +327,171 @@ TEST_F(NmfTest, TiledUpdatesMatchADenseReference) {
   }
 }
 
+TEST_F(NmfTest, CoordinateDescentMatchesADenseReference) {
+  // The first iteration of coordinate descent (after the multiplicative warm-up) from the
+  // state before it, with dense N x N weights: per column of H and then per row of F, the Gram
+  // matrix and right-hand side summed directly and the same cyclic sweeps, in double.
+  const Exact e(9, 5, 3);
+  Rng rng(3);
+  std::vector<std::uint8_t> valid(81, 1);
+  valid[31] = 0;
+  const fs::path path = write(
+      "r.h5", 9, 9, 5,
+      [&](int x, int y, int dx, int dy, int c) {
+        return e.value(x, y, dx, dy, c) * float(0.5 + rng.uniform());
+      },
+      valid);
+  const responses::Reader r(path);
+  std::vector<float> data(r.info().row_floats() * 9);
+  r.read_rows(0, 9, data);
+  NmfOptions opt;
+  opt.terms = 3;
+  opt.tile = 4;
+  opt.iterations = kCoordinateWarmUp;
+  opt.scheme = NmfScheme::kCoordinate;
+  const NmfModelData first = factor_nmf(r, e.k, opt).model;
+  opt.iterations = kCoordinateWarmUp + 1;
+  const NmfModelData second = factor_nmf(r, e.k, opt).model;
+  const int N = 81, T = 3, sweeps = 8;
+  auto solve = [&](std::vector<double> A, const std::vector<double>& b, double* x) {
+    for (int s = 0; s < sweeps; ++s)
+      for (int a = 0; a < T; ++a) {
+        if (!(A[a * T + a] > 0)) continue;
+        double g = b[a];
+        for (int k = 0; k < T; ++k) g -= A[a * T + k] * x[k];
+        x[a] = std::max(1e-12, x[a] + g / A[a * T + a]);
+      }
+  };
+  for (int c = 0; c < 3; ++c) {
+    std::vector<double> R(N * N, 0), G(N * N, 0), F(N * T), H(T * N);
+    for (int i = 0; i < N * T; ++i) F[i] = first.F[c * N * T + i];
+    for (int i = 0; i < N * T; ++i) H[i] = first.H[c * N * T + i];
+    for (int i = 0; i < N; ++i) {
+      if (!valid[i]) continue;
+      const int x = i % 9, y = i / 9;
+      for (int dy = -2; dy <= 2; ++dy)
+        for (int dx = -2; dx <= 2; ++dx) {
+          if (!in_support(r.info(), x, y, dx, dy)) continue;
+          const int o = (y + dy) * 9 + x + dx;
+          const std::size_t k = responses::window_index(5, dx, dy, c);
+          R[i * N + o] = data[i * 75 + k];
+          G[i * N + o] = e.k.kernels[e.k.labels[i] * 75 + k];
+        }
+    }
+    for (int o = 0; o < N; ++o) {
+      std::vector<double> A(T * T, 0), b(T, 0);
+      for (int i = 0; i < N; ++i)
+        for (int a = 0; a < T; ++a) {
+          b[a] += F[i * T + a] * R[i * N + o];
+          for (int k = 0; k < T; ++k) A[a * T + k] += G[i * N + o] * F[i * T + a] * F[i * T + k];
+        }
+      double h[T];
+      for (int t = 0; t < T; ++t) h[t] = H[t * N + o];
+      solve(A, b, h);
+      for (int t = 0; t < T; ++t) H[t * N + o] = h[t];
+    }
+    for (int i = 0; i < N; ++i) {
+      if (!valid[i]) continue;
+      std::vector<double> A(T * T, 0), b(T, 0);
+      for (int o = 0; o < N; ++o)
+        for (int a = 0; a < T; ++a) {
+          b[a] += R[i * N + o] * H[a * N + o];
+          for (int k = 0; k < T; ++k) A[a * T + k] += G[i * N + o] * H[a * N + o] * H[k * N + o];
+        }
+      solve(A, b, &F[i * T]);
+    }
+    for (int j = 0; j < T * N; ++j) {
+      EXPECT_NEAR(second.H[c * N * T + j], H[j], 1e-3 * std::abs(H[j]) + 1e-6) << c << " H " << j;
+      EXPECT_NEAR(second.F[c * N * T + j], F[j], 1e-3 * std::abs(F[j]) + 1e-6) << c << " F " << j;
+    }
+    for (int t = 0; t < T; ++t) EXPECT_EQ(second.F[c * N * T + 31 * T + t], 0.0f);
+  }
+}
+
 TEST_F(NmfTest, PortableAndAvx2BandLoopsAgree) {
   const Exact e(13, 7, 3);
   Rng rng(4);
   const responses::Reader r(write("r.h5", 13, 13, 7, [&](int x, int y, int dx, int dy, int c) {
     return e.value(x, y, dx, dy, c) * float(0.7 + 0.6 * rng.uniform());
   }));
-  NmfOptions opt;
-  opt.terms = 3;
-  opt.iterations = 10;
-  opt.tile = 5;
-  const NmfResult fast = factor_nmf(r, e.k, opt);
-  detail::use_portable_kernels(true);
-  const NmfResult portable = factor_nmf(r, e.k, opt);
-  detail::use_portable_kernels(false);
-  for (std::size_t j = 0; j < fast.model.F.size(); ++j)
-    ASSERT_NEAR(fast.model.F[j], portable.model.F[j], 1e-4 * portable.model.F[j]) << j;
-  for (int c = 0; c < 3; ++c)
-    EXPECT_NEAR(fast.summary.final_error[c] / portable.summary.final_error[c], 1.0, 1e-4);
-  EXPECT_NEAR(fast.summary.relative_error_max, portable.summary.relative_error_max, 1e-6);
+  for (NmfScheme scheme : kSchemes) {
+    SCOPED_TRACE(scheme_name(scheme));
+    NmfOptions opt;
+    opt.terms = 3;
+    opt.iterations = 10;
+    opt.tile = 5;
+    opt.scheme = scheme;
+    const NmfResult fast = factor_nmf(r, e.k, opt);
+    detail::use_portable_kernels(true);
+    const NmfResult portable = factor_nmf(r, e.k, opt);
+    detail::use_portable_kernels(false);
+    // Coordinate descent may set an entry to exactly 0 in one and to a tiny value in the other.
+    for (std::size_t j = 0; j < fast.model.F.size(); ++j)
+      ASSERT_NEAR(fast.model.F[j], portable.model.F[j], 1e-4 * portable.model.F[j] + 1e-6) << j;
+    for (int c = 0; c < 3; ++c)
+      EXPECT_NEAR(fast.summary.final_error[c] / portable.summary.final_error[c], 1.0, 1e-4);
+    EXPECT_NEAR(fast.summary.relative_error_max, portable.summary.relative_error_max, 1e-6);
+  }
 }
 
 TEST_F(NmfTest, SameSeedSameBytesForAnyThreadCount) {
   const Exact e(20, 7, 3);
   const responses::Reader r(write_exact(e));
-  NmfOptions opt;
-  opt.terms = 3;
-  opt.iterations = 8;
-  opt.tile = 4;
-  omp_set_num_threads(1);
-  const NmfResult one = factor_nmf(r, e.k, opt);
-  omp_set_num_threads(2);
-  const NmfResult two = factor_nmf(r, e.k, opt);
-  const NmfResult again = factor_nmf(r, e.k, opt);
-  EXPECT_EQ(one.model.F, two.model.F);
-  EXPECT_EQ(one.model.H, two.model.H);
-  EXPECT_EQ(one.model.error_history, two.model.error_history);
-  write_nmf_model(dir_ / "a.h5", two.model);
-  write_nmf_model(dir_ / "b.h5", again.model);
-  write_nmf_model(dir_ / "c.h5", one.model);
-  EXPECT_TRUE(io::same_contents(dir_ / "a.h5", dir_ / "b.h5"));
-  EXPECT_TRUE(io::same_contents(dir_ / "a.h5", dir_ / "c.h5"));
-  opt.seed = 2;
-  EXPECT_NE(factor_nmf(r, e.k, opt).model.F, one.model.F);
+  for (NmfScheme scheme : kSchemes) {
+    SCOPED_TRACE(scheme_name(scheme));
+    NmfOptions opt;
+    opt.terms = 3;
+    opt.iterations = 8;
+    opt.tile = 4;
+    opt.scheme = scheme;
+    omp_set_num_threads(1);
+    const NmfResult one = factor_nmf(r, e.k, opt);
+    omp_set_num_threads(2);
+    const NmfResult two = factor_nmf(r, e.k, opt);
+    const NmfResult again = factor_nmf(r, e.k, opt);
+    EXPECT_EQ(one.model.F, two.model.F);
+    EXPECT_EQ(one.model.H, two.model.H);
+    EXPECT_EQ(one.model.error_history, two.model.error_history);
+    write_nmf_model(dir_ / "a.h5", two.model);
+    write_nmf_model(dir_ / "b.h5", again.model);
+    write_nmf_model(dir_ / "c.h5", one.model);
+    EXPECT_TRUE(io::same_contents(dir_ / "a.h5", dir_ / "b.h5"));
+    EXPECT_TRUE(io::same_contents(dir_ / "a.h5", dir_ / "c.h5"));
+    opt.seed = 2;
+    EXPECT_NE(factor_nmf(r, e.k, opt).model.F, one.model.F);
+  }
 }
 
 TEST_F(NmfTest, StreamedGivesTheSameBytesAsInMemory) {
   const Exact e(20, 7, 3);
   const responses::Reader r(write_exact(e));
-  NmfOptions opt;
-  opt.terms = 3;
-  opt.iterations = 6;
-  opt.tile = 6;
-  const NmfResult memory = factor_nmf(r, e.k, opt);
-  EXPECT_FALSE(memory.summary.streamed);
-  const int threads = omp_get_max_threads();
-  // Just enough for one block (no read-ahead), then enough for read-ahead too.
-  const std::size_t least = nmf_memory_needed(r.info(), opt, 2, true, threads);
-  ASSERT_LT(least, nmf_memory_needed(r.info(), opt, 2, false, threads));
-  for (std::size_t budget : {least, least + 6 * 20 * 3 * 49 * 4}) {
-    opt.memory_budget = budget;
-    const NmfResult streamed = factor_nmf(r, e.k, opt);
-    EXPECT_TRUE(streamed.summary.streamed);
-    EXPECT_LE(streamed.summary.memory_planned, budget);
-    EXPECT_EQ(streamed.model.F, memory.model.F);
-    EXPECT_EQ(streamed.model.H, memory.model.H);
-    EXPECT_EQ(streamed.model.error_history, memory.model.error_history);
-    EXPECT_EQ(streamed.summary.relative_error_max, memory.summary.relative_error_max);
+  for (NmfScheme scheme : kSchemes) {
+    SCOPED_TRACE(scheme_name(scheme));
+    NmfOptions opt;
+    opt.terms = 3;
+    opt.iterations = 6;
+    opt.tile = 6;
+    opt.scheme = scheme;
+    const NmfResult memory = factor_nmf(r, e.k, opt);
+    EXPECT_FALSE(memory.summary.streamed);
+    const int threads = omp_get_max_threads();
+    // Just enough for one block (no read-ahead), then enough for read-ahead too.
+    const std::size_t least = nmf_memory_needed(r.info(), opt, 2, true, threads);
+    ASSERT_LT(least, nmf_memory_needed(r.info(), opt, 2, false, threads));
+    for (std::size_t budget : {least, least + 6 * 20 * 3 * 49 * 4}) {
+      opt.memory_budget = budget;
+      const NmfResult streamed = factor_nmf(r, e.k, opt);
+      EXPECT_TRUE(streamed.summary.streamed);
+      EXPECT_LE(streamed.summary.memory_planned, budget);
+      EXPECT_EQ(streamed.model.F, memory.model.F);
+      EXPECT_EQ(streamed.model.H, memory.model.H);
+      EXPECT_EQ(streamed.model.error_history, memory.model.error_history);
+      EXPECT_EQ(streamed.summary.relative_error_max, memory.summary.relative_error_max);
+    }
+    opt.memory_budget = least - 1;
+    EXPECT_THAT(error_message([&] { factor_nmf(r, e.k, opt); }),
+                HasSubstr("is too small for '" + r.path().string() + "': streaming it needs"));
   }
-  opt.memory_budget = least - 1;
-  EXPECT_THAT(error_message([&] { factor_nmf(r, e.k, opt); }),
-              HasSubstr("is too small for '" + r.path().string() + "': streaming it needs"));
 }
 
 TEST_F(NmfTest, StopsWhenTheErrorSettles) {

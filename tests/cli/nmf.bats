@@ -43,6 +43,9 @@ truth() {
   run nmf t.h5 -o m.h5 --eps 0
   assert_failure 2
   assert_output --partial "--eps must be positive"
+  run nmf t.h5 -o m.h5 --scheme hals
+  assert_failure 2
+  assert_output --partial "--scheme must be 'cd' or 'mu', got 'hals'"
   run nmf t.h5 -o m.h5 --memory-mb 0
   assert_failure 2
   run nmf t.h5 -o m.h5 --bogus
@@ -79,6 +82,26 @@ assert s["original_bytes"] == 1024 * 675 * 4, s
 assert abs(s["compression_ratio"] - s["factored_bytes"] / s["original_bytes"]) < 1e-12, s
 assert m["timing"]["peak_memory_mb"] > 0 and m["timing"]["seconds_per_iteration"] > 0
 assert [i["path"] for i in m["inputs"]] == ["t.h5"], m["inputs"]
+PY
+}
+
+@test "both schemes: recorded in the manifest; at equal iterations cd ends lower than mu" {
+  truth
+  run nmf t.h5 -o cd.h5 "${fast[@]}" --tolerance 0
+  assert_success
+  run nmf t.h5 -o mu.h5 "${fast[@]}" --tolerance 0 --scheme mu
+  assert_success
+  validate cd.h5.json
+  validate mu.h5.json
+  [ "$(stat_of scheme cd.h5.json)" = cd ]
+  [ "$(stat_of scheme mu.h5.json)" = mu ]
+  /usr/bin/python3 - <<'PY'
+import json
+cd = json.load(open("cd.h5.json"))
+mu = json.load(open("mu.h5.json"))
+assert cd["params"]["scheme"] == "cd" and mu["params"]["scheme"] == "mu", (cd["params"], mu["params"])
+assert sum(cd["stats"]["final_error"]) < 0.5 * sum(mu["stats"]["final_error"]), (cd["stats"], mu["stats"])
+assert cd["stats"]["relative_error_avg"] < mu["stats"]["relative_error_avg"], (cd["stats"], mu["stats"])
 PY
 }
 

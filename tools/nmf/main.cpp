@@ -41,6 +41,7 @@ int main(int argc, char** argv) {
   factor::NmfOptions opt;
   double eps = 1e-4;
   std::string kernel_mode = "mean";
+  std::string scheme = factor::scheme_name(opt.scheme);
   std::size_t memory_mb = 0;
   tool.app()
       .add_option("responses", responses_path, "Input responses.h5 (responses/1)")
@@ -53,6 +54,10 @@ int main(int argc, char** argv) {
   tool.option("--iterations", opt.iterations, "Iterations at most", 1, 1 << 24);
   tool.option("--tolerance", opt.tolerance,
               "Stop when the weighted error of every channel changes by less than this fraction");
+  tool.option("--scheme", scheme,
+              "Updates: 'cd' (block coordinate descent on the same weighted objective; "
+              "reaches the error of 1000 multiplicative iterations in far less time) or 'mu' "
+              "(Peers' multiplicative updates)");
   tool.option("--eps", eps, "Kernel floor: g >= eps * max g per cluster and channel");
   auto* mode =
       tool.option("--kernel-mode", kernel_mode,
@@ -78,6 +83,8 @@ int main(int argc, char** argv) {
     io::check_output(io::manifest_path(out), true, {responses_path, clusters_path, params});
     if (kernel_mode != "mean" && kernel_mode != "max")
       throw UsageError("--kernel-mode must be 'mean' or 'max', got " + quote(kernel_mode));
+    if (!factor::parse_scheme(scheme, &opt.scheme))
+      throw UsageError("--scheme must be 'cd' or 'mu', got " + quote(scheme));
     if (!(eps > 0)) throw UsageError("--eps must be positive (the weights are 1/sqrt(G))");
     if (clusters->count() && mode->count())
       throw UsageError("--kernel-mode applies without --clusters only",
@@ -115,6 +122,7 @@ int main(int argc, char** argv) {
                  {"responses", s.responses},
                  {"iterations", s.iterations},
                  {"converged", s.converged},
+                 {"scheme", scheme},
                  {"initial_error", s.initial_error},
                  {"final_error", s.final_error},
                  {"relative_error_min", s.relative_error_min},
