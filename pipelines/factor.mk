@@ -4,6 +4,8 @@
 #   cluster         -> $(FACTOR)/clusters.h5        basis materials and their kernels g_c
 #   nmf             -> $(FACTOR)/model-nmf.h5       Rd ~ (F H) .* G, weighted NMF
 #   svd-ga          -> $(FACTOR)/model-svdga.h5     Kurt et al.: GA-tuned transform + rank-K SVD
+#   knmf            -> $(FACTOR)/model-knmf.h5      Peers' model with a kernel per term, at
+#                                                   nmf's storage (docs/knmf.md)
 #   tsvd            -> $(FACTOR)/model-tsvd.h5      the plain truncated SVD at nmf's storage
 #   sss-eval        -> $(FACTOR)/eval/<model>.exr   against the measured responses, per
 #                      response and relit (eval/<model>-relight/: the pairs under each projection)
@@ -44,6 +46,13 @@ NMF_ITERATIONS ?= 100
 NMF_TOLERANCE ?= 0.0001
 NMF_EPS ?= 0.0001
 
+# knmf: as many terms as fit nmf's storage; its error's weights G^-alpha, every response alike.
+KNMF_ITERATIONS ?= 500
+KNMF_START_ITERATIONS ?= 50
+KNMF_TOLERANCE ?= 0.0001
+KNMF_ALPHA ?= 0.6
+KNMF_BALANCE ?= responses
+
 # svd-ga: K rank-1 terms per channel under transform ID (0..3) tuned by a pagmo2 algorithm.
 # SVDGA_SEARCH=no fits ID0 (no transformation, no search: seconds); the model's manifest says
 # what a search bought (stats.gain_over_id0: the RMSE's fall against ID0's).
@@ -64,13 +73,14 @@ NATURAL_IMAGE ?= $(TL_ROOT)/examples/projections/astronaut.png
 
 cluster_params = {"clusters": $(CLUSTERS), "kernel": "$(CLUSTER_KERNEL)", "eps": $(CLUSTER_EPS), "seed": $(SEED)}
 nmf_params = {"terms": $(TERMS), "scheme": "$(NMF_SCHEME)", "iterations": $(NMF_ITERATIONS), "tolerance": $(NMF_TOLERANCE), "eps": $(NMF_EPS), "seed": $(SEED)}
+knmf_params = {"iterations": $(KNMF_ITERATIONS), "start-iterations": $(KNMF_START_ITERATIONS), "tolerance": $(KNMF_TOLERANCE), "alpha": $(KNMF_ALPHA), "balance": "$(KNMF_BALANCE)", "eps": $(NMF_EPS), "seed": $(SEED)}
 svdga_params = {"terms": $(SVDGA_TERMS), "transform": $(if $(filter no,$(SVDGA_SEARCH)),0,$(SVDGA_TRANSFORM)), "algorithm": "$(SVDGA_ALGORITHM)", "population": $(SVDGA_POPULATION), "generations": $(SVDGA_GENERATIONS), "stall": $(SVDGA_STALL), "seed": $(SEED)}
-$(foreach step,cluster nmf svdga,$(call keep-params,$(step)))
+$(foreach step,cluster nmf knmf svdga,$(call keep-params,$(step)))
 
 # Every model is evaluated, relit and reported; the TEXTURED ones also become textures
 # (tsvd is a baseline, not a renderer's model).
-MODELS := nmf svdga tsvd
-TEXTURED := nmf svdga
+MODELS := nmf knmf svdga tsvd
+TEXTURED := nmf knmf svdga
 model_file = $(FACTOR)/model-$1.h5
 
 .PHONY: factor textures relight report
@@ -88,6 +98,11 @@ $(FACTOR)/clusters.h5: $(RESPONSES) $(PARAMS)/cluster.json $(BIN)/cluster
 
 $(FACTOR)/model-nmf.h5: $(RESPONSES) $(FACTOR)/clusters.h5 $(PARAMS)/nmf.json $(BIN)/nmf
 	$(BIN)/nmf --params $(PARAMS)/nmf.json $< --clusters $(FACTOR)/clusters.h5 -o $@ --overwrite $(PROGRESS)
+	@touch $@
+
+$(FACTOR)/model-knmf.h5: $(RESPONSES) $(FACTOR)/clusters.h5 $(FACTOR)/model-nmf.h5 $(PARAMS)/knmf.json $(BIN)/knmf
+	$(BIN)/knmf --params $(PARAMS)/knmf.json $< --clusters $(FACTOR)/clusters.h5 \
+	  --match $(FACTOR)/model-nmf.h5 -o $@ --overwrite $(PROGRESS)
 	@touch $@
 
 $(FACTOR)/model-svdga.h5: $(RESPONSES) $(PARAMS)/svdga.json $(BIN)/svd-ga

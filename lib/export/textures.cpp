@@ -31,8 +31,9 @@ TextureSet nmf_textures(const factor::NmfModelData& m) {
   const responses::Info& info = m.info;
   const int W = info.width, H = info.height, K = info.kernel_size, T = m.terms;
   const std::size_t N = m.points();
+  const bool v_terms = m.term_kernels();  // knmf: a kernel per term
   TextureSet set;
-  set.method = "nmf";
+  set.method = v_terms ? "knmf" : "nmf";
 
   Texture labels{"labels.exr", "labels", -1, true, exr::Image(W, H, 1)};
   for (std::size_t i = 0; i < N; ++i) labels.image.pixels[i] = float(m.labels[i]);
@@ -57,10 +58,21 @@ TextureSet nmf_textures(const factor::NmfModelData& m) {
     h.image.attributes["quantity"] = "H term " + std::to_string(t) + " (exit point)";
     set.textures.push_back(std::move(f));
     set.textures.push_back(std::move(h));
+    if (!v_terms) continue;
+    Texture v{numbered("V", t, T), "V", t, false, exr::Image(K, K, 3)};
+    const std::size_t kk = info.window();
+    for (std::size_t d = 0; d < kk; ++d)
+      for (int c = 0; c < 3; ++c)
+        v.image.pixels[d * 3 + c] = m.V[(c * std::size_t(T) + t) * kk + d];
+    v.image.attributes["quantity"] = "V term " + std::to_string(t) + " (offset kernel)";
+    set.textures.push_back(std::move(v));
   }
   set.rd = {
-      {"model", "Peers et al. 2006"},
-      {"formula", "Rd(xi, xo)_c = (sum_t F_t(xi)_c * H_t(xo)_c) * kernel_{labels(xi)}(xo - xi)_c"},
+      {"model", v_terms ? "Peers et al. 2006 with a kernel per term (knmf)" : "Peers et al. 2006"},
+      {"formula",
+       v_terms ? "Rd(xi, xo)_c = (sum_t F_t(xi)_c * H_t(xo)_c * V_t(xo - xi)_c) * "
+                 "kernel_{labels(xi)}(xo - xi)_c"
+               : "Rd(xi, xo)_c = (sum_t F_t(xi)_c * H_t(xo)_c) * kernel_{labels(xi)}(xo - xi)_c"},
       {"support",
        "xo on the grid and inside xi's K x K window (|xo - xi| <= K/2 texels per axis), "
        "labels(xi) >= 0; Rd is 0 elsewhere"},
@@ -71,6 +83,10 @@ TextureSet nmf_textures(const factor::NmfModelData& m) {
         {"H", "H_t(xo): RGB over the grid, one texture per term t, read at the exit point"},
         {"kernel", "kernel_c(d): K x K RGB per cluster c, texel (u, v) is d = (u - K/2, v - K/2)"},
         {"labels", "labels(xi): Y over the grid, the cluster index (-1: no response, Rd = 0)"}}}};
+  if (v_terms)
+    set.rd["roles"]["V"] =
+        "V_t(d): K x K RGB, one texture per term t, texel (u, v) is "
+        "d = (u - K/2, v - K/2)";
   return set;
 }
 
@@ -132,9 +148,7 @@ namespace {
 // offset d, with the model's genes by name.
 io::Json svdga_inverse(const factor::Transform& t) {
   static const char* formulas[] = {
-      "R' = T",
-      "R' = a_s[c] * (exp(T) - 1)",
-      "R' = a_s * (exp(T) - a_d)",
+      "R' = T", "R' = a_s[c] * (exp(T) - 1)", "R' = a_s * (exp(T) - a_d)",
       "|d| <= range[c]: R' = T * max[c]; otherwise R' = a_s[c] * max[c] * (exp(T) - 1)"};
   io::Json j = {{"id", "ID" + std::to_string(t.id)}, {"formula", formulas[t.id]}};
   const std::vector<std::string> names = factor::Transform::gene_names(t.id);
@@ -169,15 +183,18 @@ TextureSet model_textures(const fs::path& path) {
                   "pass a model-nmf.h5 or model-svdga.h5");
     schema = file.get_string("schema");
   }
-  if (schema == "model-nmf/1") return nmf_textures(factor::read_nmf_model(path));
+  if (schema == "model-nmf/1" || schema == "model-knmf/1")
+    return nmf_textures(factor::read_nmf_model(path));
   if (schema == "model-svdga/1") return svdga_textures(path);
   if (schema == "responses/1")
     throw Error(name + " holds measured responses, not a compact model",
                 "factor it first (cluster, nmf) and export the model; relight and sss-eval "
                 "take responses as they are");
   if (schema.rfind("model-", 0) == 0)
-    throw Error(name + " is a " + schema + " file; this build exports model-nmf/1 and model-svdga/1 textures",
-                "use a translucent build whose export-textures reads " + schema);
+    throw Error(
+        name + " is a " + schema +
+            " file; this build exports model-nmf/1, model-knmf/1 and model-svdga/1 textures",
+        "use a translucent build whose export-textures reads " + schema);
   throw Error(name + " is a " + schema + " file, not a model",
               "pass a model-nmf.h5 or model-svdga.h5");
 }

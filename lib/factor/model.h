@@ -15,6 +15,8 @@
 //                  /F float32 [3][N][T], /H float32 [3][T][N] (N = W*H, point index y*W + x),
 //                  /labels int32 [H][W], /kernels float32 [C][K][K][3] (g, eps-floored as
 //                  fitted), /error_history float64 [iterations][3]
+//   model-knmf/1   Peers' model with a kernel per term (factor/knmf.h): as model-nmf/1 with
+//                  V_c[t][d] inside the sum, /V float32 [3][T][K][K]
 //   model-svdga/1  Kurt et al.: R~'(xi, d)_c = inverse_transform(sum_j s_j f_j[i] v_j[d])
 //                  per channel (defined in factor/svdga.h)
 //   model-tsvd/1   plain truncated SVD, R~'(xi, d)_c = sum_j U_c[i][j] S_c[j] V_c[j][d], the
@@ -35,7 +37,7 @@ namespace tl::factor {
 class Model {
  public:
   virtual ~Model() = default;
-  // "nmf", "svd-ga", "tsvd", "responses".
+  // "nmf", "knmf", "svd-ga", "tsvd", "responses".
   virtual std::string method() const = 0;
   // Grid, kernel size, ROI, pixel pitch of the responses the model stands for.
   virtual const responses::Info& info() const = 0;
@@ -53,8 +55,14 @@ inline bool in_support(const responses::Info& info, int x, int y, int dx, int dy
   return x + dx >= 0 && x + dx < info.width && y + dy >= 0 && y + dy < info.height;
 }
 
-// Opens any model file by its "schema" attribute: model-nmf/1, model-svdga/1, model-tsvd/1
-// or responses/1. Throws tl::Error naming the file for anything else.
+// Opens any model file by its "schema" attribute: model-nmf/1, model-knmf/1, model-svdga/1,
+// model-tsvd/1 or responses/1. Throws tl::Error naming the file for anything else.
 std::unique_ptr<Model> load_model(const std::filesystem::path& path);
+
+// The factored bytes of the model in `match` (for fitting another at the same storage), after
+// checking that it models the grid and kernel size of `info` (the responses `responses`).
+// Throws tl::Error naming both files otherwise.
+std::size_t matched_bytes(const std::filesystem::path& match, const responses::Info& info,
+                          const std::filesystem::path& responses);
 
 }  // namespace tl::factor

@@ -92,7 +92,7 @@ TEST_F(ModelTest, LoadModelNamesTheKindItCannotRead) {
   }
   EXPECT_THAT(error_message([&] { load_model(dir_ / "future.h5"); }),
               HasSubstr("future.h5' is a model-future/1 file; this build reads responses/1, "
-                        "model-nmf/1, model-svdga/1 and model-tsvd/1 models"));
+                        "model-nmf/1, model-knmf/1, model-svdga/1 and model-tsvd/1 models"));
   {
     h5::File f = h5::File::create(dir_ / "svdga.h5");
     f.set("schema", "model-svdga/1");

@@ -3,6 +3,7 @@
 #include <cblas.h>
 #include <immintrin.h>
 #include <omp.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -14,6 +15,7 @@
 #include <future>
 #include <memory>
 
+#include "factor/cd.h"
 #include "util/denormals.h"
 #include "util/error.h"
 #include "util/rng.h"
@@ -43,13 +45,6 @@ namespace tl::factor {
 namespace {
 
 constexpr float kTiny = 1e-30f;  // smallest denominator of an update
-// Coordinate descent: sweeps over the terms per row of F or column of H and half-step, and the
-// least value an entry takes. With exact zeros, a term that is 0 both in F over a region and in
-// H over the exits it reaches has a zero gradient on both sides and could never come back;
-// above a floor its coordinate step is the exact minimiser, g / d with both ~ the floor. The
-// floor is negligible at the scale of F H ~ Rd / G ~ 1.
-constexpr int kSweeps = 8;
-constexpr float kCdFloor = 1e-12f;
 // Resident memory of the process beyond what the factorisation allocates: shared libraries,
 // HDF5's chunk cache (4 rows of /responses), OpenBLAS's packing buffers.
 constexpr std::size_t kBaseline = 32u << 20;
@@ -333,67 +328,6 @@ WindowKernels window_kernels() {
   return {window_generic<true, true>, window_generic<true, false>, window_generic<false, true>};
 }
 
-// A = sum_j w_j f_j f_j^T (T x T, full) over the m vectors f_j = rows[j][0..T), in order. By
-// hand rather than by gathering sqrt(w) f into a matrix for ssyrk: at these sizes (T = 8 to
-// 64, m <= K^2) the gather and one BLAS call per point cost more than the arithmetic
-// (measured on the demo, T = 8: 18.6 ms per iteration with ssyrk, 11 ms with this).
-void gram_generic(const float* const* rows, const float* w, int m, int T, float* A) {
-  std::fill_n(A, std::size_t(T) * T, 0.0f);
-  for (int j = 0; j < m; ++j) {
-    const float* __restrict f = rows[j];
-    for (int a = 0; a < T; ++a) {
-      const float fa = w[j] * f[a];
-      float* __restrict row = A + std::size_t(a) * T;
-#pragma omp simd
-      for (int k = 0; k < T; ++k) row[k] += fa * f[k];
-    }
-  }
-}
-
-// The same with an 8 x 8 block of A in registers at a time, blocks on and above the diagonal.
-__attribute__((target("avx2,fma"))) void gram_avx2(const float* const* rows, const float* w, int m,
-                                                   int T, float* A) {
-  alignas(32) static constexpr std::int32_t kLanes[16] = {-1, -1, -1, -1, -1, -1, -1, -1,
-                                                          0,  0,  0,  0,  0,  0,  0,  0};
-  for (int k0 = 0; k0 < T; k0 += 8) {
-    const int kn = std::min(8, T - k0);
-    const __m256i mask = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(kLanes + 8 - kn));
-    for (int a0 = 0; a0 <= k0; a0 += 8) {
-      const int an = std::min(8, T - a0);
-      __m256 acc[8];
-      for (auto& v : acc) v = _mm256_setzero_ps();
-      if (an == 8) {  // unconditional, so that the compiler keeps acc in registers
-        for (int j = 0; j < m; ++j) {
-          const float* f = rows[j];
-          const __m256 wv = _mm256_mul_ps(_mm256_set1_ps(w[j]), _mm256_maskload_ps(f + k0, mask));
-#pragma GCC unroll 8
-          for (int a = 0; a < 8; ++a)
-            acc[a] = _mm256_fmadd_ps(_mm256_broadcast_ss(f + a0 + a), wv, acc[a]);
-        }
-      } else {
-        for (int j = 0; j < m; ++j) {
-          const float* f = rows[j];
-          const __m256 wv = _mm256_mul_ps(_mm256_set1_ps(w[j]), _mm256_maskload_ps(f + k0, mask));
-          for (int a = 0; a < an; ++a)
-            acc[a] = _mm256_fmadd_ps(_mm256_broadcast_ss(f + a0 + a), wv, acc[a]);
-        }
-      }
-      for (int a = 0; a < an; ++a)
-        _mm256_maskstore_ps(A + std::size_t(a0 + a) * T + k0, mask, acc[a]);
-    }
-  }
-  for (int a = 0; a < T; ++a)  // the blocks below the diagonal
-    for (int k = 0; k < a; ++k)
-      if (k / 8 < a / 8) A[std::size_t(a) * T + k] = A[std::size_t(k) * T + a];
-}
-
-using GramFn = void (*)(const float* const*, const float*, int, int, float*);
-GramFn gram_kernel() {
-  if (!portable_only && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
-    return gram_avx2;
-  return gram_generic;
-}
-
 // Per-thread scratch of one tile and channel.
 struct Workspace {
   std::vector<float> fi;    // F_I: ni x T
@@ -566,15 +500,15 @@ class Engine {
   std::vector<float>& H() {
     return H_;
   }
-  bool used(std::size_t p) const {
-    return use_[p];
+  const std::vector<std::uint8_t>& used() const {
+    return use_;
   }
-  // From the last pass(): sum over the support and channels of (R - R~)^2 and of R^2.
-  double err2(std::size_t p) const {
-    return err2_[p];
+  // From the last pass(): per point, sum over the support and channels of (R - R~)^2, R^2.
+  const std::vector<double>& err2() const {
+    return err2_;
   }
-  double ref2(std::size_t p) const {
-    return ref2_[p];
+  const std::vector<double>& ref2() const {
+    return ref2_;
   }
 
  private:
@@ -637,7 +571,7 @@ class Engine {
           }
         }
         gram_(w.rows.data(), w.weights.data(), m, T, w.gram.data());
-        nnls(w.gram.data(), w.nf.data() + std::size_t(i) * T, f, T);
+        cd::nnls(w.gram.data(), w.nf.data() + std::size_t(i) * T, f, T);
         std::copy_n(f, T, fi);
       }
   }
@@ -680,26 +614,11 @@ class Engine {
             col[k] = H_[c * nt + std::size_t(k) * g_.N + o];
             rhs[k] = num_[c * nt + std::size_t(k) * g_.N + o];
           }
-          nnls(w.gram.data(), rhs, col, T);
+          cd::nnls(w.gram.data(), rhs, col, T);
           for (int k = 0; k < T; ++k) H_[c * nt + std::size_t(k) * g_.N + o] = col[k];
         }
       }
     }
-  }
-
-  // min x^T A x - 2 b^T x over x >= kCdFloor from x (A: a T x T PSD matrix), by cyclic exact
-  // coordinate minimisation: each step lowers the objective or leaves it, so the factorisation's E
-  // never increases. A fixed number of sweeps keeps the result independent of timing; the Gram
-  // matrix costs K^2 T^2, a sweep only T^2.
-  static void nnls(const float* A, const float* b, float* x, int T) {
-    for (int sweep = 0; sweep < kSweeps; ++sweep)
-      for (int a = 0; a < T; ++a) {
-        const float d = A[a * T + a];
-        if (!(d > 0)) continue;
-        float g = b[a];
-        for (int k = 0; k < T; ++k) g -= A[a * T + k] * x[k];
-        x[a] = std::max(kCdFloor, x[a] + g / d);
-      }
   }
 
   float* partial(int bx, int c) {
@@ -827,7 +746,7 @@ class Engine {
   WindowKernels window_;
   bool cd_buffers_ = false;  // the scheme is coordinate descent (its scratch is allocated)
   bool cd_ = false;          // coordinate descent now, instead of multiplicative updates
-  GramFn gram_ = gram_kernel();
+  cd::GramFn gram_ = cd::gram_kernel(portable_only);
   std::vector<float> g_plain_;  // coordinate descent: g, [C][rgb][K*K]
 };
 
@@ -933,6 +852,69 @@ NmfKernels kernels_from_clusters(const Clusters& c, const responses::Info& info,
   k.mode = c.kernel_mode;
   k.eps = std::max(eps, c.eps);
   return k;
+}
+
+void summarise_responses(const responses::Info& info, const std::vector<std::uint8_t>& used,
+                         const std::vector<double>& err2, const std::vector<double>& ref2,
+                         NmfSummary& s) {
+  double sum_err = 0, sum_rel = 0;
+  std::size_t entries = 0;
+  s.relative_error_min = s.relative_error_max = 0;
+  s.responses = 0;
+  const int rr = info.kernel_size / 2;
+  for (int y = 0; y < info.height; ++y)
+    for (int x = 0; x < info.width; ++x) {
+      const std::size_t p = std::size_t(y) * info.width + x;
+      if (!used[p]) continue;
+      sum_err += err2[p];
+      entries += std::size_t(std::min(info.height - 1, y + rr) - std::max(0, y - rr) + 1) *
+                 (std::min(info.width - 1, x + rr) - std::max(0, x - rr) + 1) * 3;
+      if (!(ref2[p] > 0)) continue;
+      const double rel = std::sqrt(err2[p] / ref2[p]);
+      s.relative_error_min = s.responses ? std::min(s.relative_error_min, rel) : rel;
+      s.relative_error_max = std::max(s.relative_error_max, rel);
+      sum_rel += rel;
+      ++s.responses;
+    }
+  s.relative_error_avg = s.responses ? sum_rel / double(s.responses) : 0.0;
+  s.rmse = entries ? std::sqrt(sum_err / double(entries)) : 0.0;
+}
+
+void describe_nmf_fit(io::Manifest& m, const NmfModelData& model, const NmfKernels& k,
+                      const NmfSummary& s, double seconds) {
+  const responses::Info& info = model.info;
+  m["terms"] = model.terms;
+  m["clusters"] = k.count;
+  m["kernel_mode"] = k.mode;
+  m["eps"] = k.eps;
+  m["kernel_size"] = info.kernel_size;
+  m["grid"] = {info.width, info.height};
+  m["roi"] = {info.roi.x, info.roi.y, info.roi.w, info.roi.h};
+  m["pixel_pitch_mm"] = info.pixel_pitch_mm;
+  const std::size_t factored = model.factored_bytes();
+  m.stats() = {{"points", info.width * info.height},
+               {"responses", s.responses},
+               {"iterations", s.iterations},
+               {"converged", s.converged},
+               {"initial_error", s.initial_error},
+               {"final_error", s.final_error},
+               {"relative_error_min", s.relative_error_min},
+               {"relative_error_avg", s.relative_error_avg},
+               {"relative_error_max", s.relative_error_max},
+               {"rmse", s.rmse},
+               {"factored_bytes", factored},
+               {"original_bytes", info.bytes()},
+               {"compression_ratio", double(factored) / double(info.bytes())},
+               {"streamed", s.streamed}};
+  // Peak memory varies from run to run like the time does, so it lives in timing: a re-run
+  // with identical results keeps the manifest (restat).
+  rusage ru{};
+  getrusage(RUSAGE_SELF, &ru);
+  m.timing() = {{"seconds", seconds},
+                {"seconds_per_iteration", s.seconds_per_iteration},
+                {"cpu_seconds_per_iteration", s.cpu_seconds_per_iteration},
+                {"peak_memory_mb", double(ru.ru_maxrss) * 1024.0 / 1e6},  // KiB on Linux
+                {"planned_memory_mb", double(s.memory_planned) / 1e6}};
 }
 
 double support_product_flops(const responses::Info& info, int terms) {
@@ -1050,26 +1032,7 @@ NmfResult factor_nmf(const responses::Reader& r, const NmfKernels& k, const NmfO
     if (s.converged) break;
   }
 
-  double sum_err = 0, sum_rel = 0;
-  std::size_t entries = 0;
-  s.relative_error_min = 0;
-  const int rr = info.kernel_size / 2;
-  for (int y = 0; y < info.height; ++y)
-    for (int x = 0; x < info.width; ++x) {
-      const std::size_t p = std::size_t(y) * info.width + x;
-      if (!e.used(p)) continue;
-      sum_err += e.err2(p);
-      entries += std::size_t(std::min(info.height - 1, y + rr) - std::max(0, y - rr) + 1) *
-                 (std::min(info.width - 1, x + rr) - std::max(0, x - rr) + 1) * 3;
-      if (!(e.ref2(p) > 0)) continue;
-      const double rel = std::sqrt(e.err2(p) / e.ref2(p));
-      s.relative_error_min = s.responses ? std::min(s.relative_error_min, rel) : rel;
-      s.relative_error_max = std::max(s.relative_error_max, rel);
-      sum_rel += rel;
-      ++s.responses;
-    }
-  s.relative_error_avg = s.responses ? sum_rel / double(s.responses) : 0.0;
-  s.rmse = entries ? std::sqrt(sum_err / double(entries)) : 0.0;
+  summarise_responses(info, e.used(), e.err2(), e.ref2(), s);
 
   m.info = info;
   m.terms = opt.terms;

@@ -24,6 +24,7 @@
 
 #include "factor/clusters.h"
 #include "factor/nmf_model.h"
+#include "io/manifest.h"
 #include "responses/responses.h"
 #include "util/progress.h"
 
@@ -124,6 +125,19 @@ struct NmfResult {
 // positive, a memory budget too small even for streaming, and bad data.
 NmfResult factor_nmf(const responses::Reader& r, const NmfKernels& k, const NmfOptions& opt,
                      const Progress& progress = {});
+
+// The per-response figures of `s` (relative errors, responses, RMSE) from each point's
+// squared error and squared norm over its support, all channels (points not `used` and
+// responses of norm 0 are left out).
+void summarise_responses(const responses::Info& info, const std::vector<std::uint8_t>& used,
+                         const std::vector<double>& err2, const std::vector<double>& ref2,
+                         NmfSummary& s);
+
+// Fills the parts of an nmf or knmf manifest that describe the model and its fit: terms,
+// clusters, kernel mode and floor, grid, ROI, pitch; stats (errors, iterations, sizes) and
+// timing (the tool's `seconds`, per iteration, peak memory of the process).
+void describe_nmf_fit(io::Manifest& m, const NmfModelData& model, const NmfKernels& k,
+                      const NmfSummary& s, double seconds);
 
 // Bytes factor_nmf needs for `info`, with the responses in memory or streamed, running on
 // `threads` threads.

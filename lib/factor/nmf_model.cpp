@@ -10,8 +10,6 @@
 namespace tl::factor {
 namespace {
 
-constexpr const char* kSchema = "model-nmf/1";
-
 bool all_finite_non_negative(const std::vector<float>& v) {
   return std::ranges::all_of(v, [](float x) { return std::isfinite(x) && x >= 0; });
 }
@@ -19,7 +17,7 @@ bool all_finite_non_negative(const std::vector<float>& v) {
 class NmfModel final : public Model {
  public:
   explicit NmfModel(NmfModelData m) : m_(std::move(m)) {}
-  std::string method() const override { return "nmf"; }
+  std::string method() const override { return m_.term_kernels() ? "knmf" : "nmf"; }
   const responses::Info& info() const override { return m_.info; }
   std::size_t factored_bytes() const override { return m_.factored_bytes(); }
 
@@ -36,6 +34,7 @@ class NmfModel final : public Model {
     const float* g = m_.kernels.data() + std::size_t(label) * in.window() * 3;
     const int x0 = std::max(0, x - r), x1 = std::min(W - 1, x + r);
     std::vector<float> row(K);
+    const std::size_t kk = in.window();
     for (int c = 0; c < 3; ++c) {
       const float* f = m_.F.data() + (c * n + i) * T;
       const float* h = m_.H.data() + std::size_t(c) * T * n;
@@ -44,7 +43,14 @@ class NmfModel final : public Model {
         std::fill(row.begin(), row.end(), 0.0f);
         for (int t = 0; t < T; ++t) {
           const float* ht = h + std::size_t(t) * n + std::size_t(yo) * W;
-          for (int xo = x0; xo <= x1; ++xo) row[xo - x0] += f[t] * ht[xo];
+          if (!m_.term_kernels()) {
+            for (int xo = x0; xo <= x1; ++xo) row[xo - x0] += f[t] * ht[xo];
+            continue;
+          }
+          // The term's kernel along this window row, at dx = xo - x.
+          const float* v = m_.V.data() + (std::size_t(c) * T + t) * kk +
+                           std::size_t(yo - y + r) * K + (x0 - x + r);
+          for (int xo = x0; xo <= x1; ++xo) row[xo - x0] += f[t] * ht[xo] * v[xo - x0];
         }
         for (int xo = x0; xo <= x1; ++xo) {
           const std::size_t k = responses::window_index(K, xo - x, yo - y, c);
@@ -61,7 +67,7 @@ class NmfModel final : public Model {
 }  // namespace
 
 std::size_t NmfModelData::factored_bytes() const {
-  return (F.size() + H.size() + kernels.size()) * sizeof(float);
+  return (F.size() + H.size() + V.size() + kernels.size()) * sizeof(float);
 }
 
 bool NmfModelData::IsValid(std::string* error) const {
@@ -84,6 +90,11 @@ bool NmfModelData::IsValid(std::string* error) const {
       return fail("label " + std::to_string(l) + " is outside -1.." + std::to_string(clusters - 1));
   if (!all_finite_non_negative(F) || !all_finite_non_negative(H))
     return fail("F and H must be finite and non-negative");
+  if (term_kernels()) {
+    if (V.size() != 3 * std::size_t(terms) * info.window())
+      return fail("V must hold 3 x " + std::to_string(terms) + " x K x K values");
+    if (!all_finite_non_negative(V)) return fail("V must be finite and non-negative");
+  }
   if (!std::ranges::all_of(kernels, [](float g) { return std::isfinite(g) && g > 0; }))
     return fail("kernels must be finite and positive");
   if (error_history.empty()) return fail("the error history is empty (no iteration ran)");
@@ -97,7 +108,7 @@ io::CommitResult write_nmf_model(const std::filesystem::path& path, const NmfMod
   io::AtomicFile out(path);
   {
     h5::File f = h5::File::create(out.temp_path());
-    f.set("schema", kSchema);
+    f.set("schema", m.schema());
     f.set("terms", m.terms);
     f.set("clusters", m.clusters);
     f.set("eps", m.eps);
@@ -121,6 +132,11 @@ io::CommitResult write_nmf_model(const std::filesystem::path& path, const NmfMod
         f.create_dataset("/kernels", h5::DType::kFloat32, {std::size_t(m.clusters), k, k, 3});
     kernels.write_all<float>(m.kernels);
     kernels.set("layout", "[cluster][dy + K/2][dx + K/2][rgb]");
+    if (m.term_kernels()) {
+      auto V = f.create_dataset("/V", h5::DType::kFloat32, {3, t, k, k});
+      V.write_all<float>(m.V);
+      V.set("layout", "[rgb][term][dy + K/2][dx + K/2]");
+    }
     std::vector<double> history;
     for (const auto& e : m.error_history) history.insert(history.end(), e.begin(), e.end());
     auto err = f.create_dataset("/error_history", h5::DType::kFloat64, {m.error_history.size(), 3});
@@ -133,9 +149,10 @@ io::CommitResult write_nmf_model(const std::filesystem::path& path, const NmfMod
 
 NmfModelData read_nmf_model(const std::filesystem::path& path) {
   const std::string name = quote(path.string());
-  const std::string hint = "pass a model-nmf.h5 written by nmf";
+  const std::string hint = "pass a model-nmf.h5 written by nmf (or a model-knmf.h5 by knmf)";
   const h5::File f = h5::File::open(path);
-  if (!f.has("schema") || f.get_string("schema") != kSchema)
+  const std::string schema = f.has("schema") ? f.get_string("schema") : "";
+  if (schema != "model-nmf/1" && schema != "model-knmf/1")
     throw Error(name + " is not an nmf model (no schema attribute \"model-nmf/1\")", hint);
   NmfModelData m;
   m.info = responses::read_info(f, name, hint, /*white_balance_optional=*/true);
@@ -169,6 +186,11 @@ NmfModelData read_nmf_model(const std::filesystem::path& path) {
   m.H = H.read_all<float>();
   m.labels = labels.read_all<std::int32_t>();
   m.kernels = kernels.read_all<float>();
+  if (schema == "model-knmf/1") {
+    const h5::Dataset V = f.dataset("/V");
+    V.require(h5::DType::kFloat32, {3, t, k, k});
+    m.V = V.read_all<float>();
+  }
   const auto history = err.read_all<double>();
   for (std::size_t i = 0; i + 2 < history.size(); i += 3)
     m.error_history.push_back({history[i], history[i + 1], history[i + 2]});

@@ -39,8 +39,9 @@ mtimes() {
     sss-info --verify "$f" > /dev/null || { echo "corrupt: $f"; false; }
   done
 
-  validate out/report.json out/factor/textures/nmf/material.json out/factor/textures/svdga/material.json
-  [[ $(jq -r '[.methods[].name] | join(",")' out/report.json) == "nmf,svd-ga,tsvd" ]] || false
+  validate out/report.json out/factor/textures/nmf/material.json \
+    out/factor/textures/knmf/material.json out/factor/textures/svdga/material.json
+  [[ $(jq -r '[.methods[].name] | join(",")' out/report.json) == "nmf,knmf,svd-ga,tsvd" ]] || false
   r=out/report.json
   median=$(jq -r '.acquisition.responses_vs_truth.median' $r)
   nmf_avg=$(jq -r '.methods[] | select(.name == "nmf") | .rel_error.avg' $r)
@@ -56,6 +57,13 @@ mtimes() {
   at_most "$(jq -r '.acquisition.camera_model.psf_width_error_centre | fabs' $r)" 0.05
   at_most "$(jq -r '.acquisition.camera_model.psf_width_error_corner | fabs' $r)" 0.05
   at_most "$nmf_avg" 0.05
+  # knmf at nmf's storage (within 3%) ahead of it on both metrics (docs/knmf.md: 0.0091 against
+  # 0.0160 per response, 0.0035 against 0.0037 relit).
+  method() { jq -r ".methods[] | select(.name == \"$1\") | $2" $r; }
+  at_most "$(method knmf .factored_bytes)" "$(method nmf .factored_bytes)"
+  at_most "$(method nmf .factored_bytes)" "$(jq -n "$(method knmf .factored_bytes) * 1.03")"
+  at_most "$(method knmf .rel_error.avg)" "$(method nmf .rel_error.avg)"
+  at_most "$(method knmf .relight.mean)" "$(method nmf .relight.mean)"
   [[ -s out/report.md ]] || false
 
   run recipe -q

@@ -35,8 +35,8 @@ int main(int argc, char** argv) {
       .add_option("responses", responses_path, "Input responses.h5 (responses/1)")
       ->required();
   tool.describe_output("Output model-tsvd.h5 (a manifest is written beside it as .json)");
-  auto* rank = tool.option("--rank", opt.rank, "Rank r of every channel, 1 to min(N, K^2)", 1,
-                           1 << 20);
+  auto* rank =
+      tool.option("--rank", opt.rank, "Rank r of every channel, 1 to min(N, K^2)", 1, 1 << 20);
   auto* match = tool.option("--match", match_path,
                             "A model of the same responses: take the largest rank whose "
                             "float32 storage does not exceed its factored bytes");
@@ -54,17 +54,7 @@ int main(int argc, char** argv) {
     const responses::Info& info = r.info();
     std::size_t matched_bytes = 0;
     if (!match_path.empty()) {
-      const auto other = factor::load_model(match_path);
-      const responses::Info& o = other->info();
-      if (o.width != info.width || o.height != info.height || o.kernel_size != info.kernel_size)
-        throw Error(quote(match_path.string()) + " models a " + std::to_string(o.width) + "x" +
-                        std::to_string(o.height) + " grid with K = " +
-                        std::to_string(o.kernel_size) + ", " + quote(responses_path.string()) +
-                        " is " + std::to_string(info.width) + "x" +
-                        std::to_string(info.height) + " with K = " +
-                        std::to_string(info.kernel_size),
-                    "match a model fitted to these responses");
-      matched_bytes = other->factored_bytes();
+      matched_bytes = factor::matched_bytes(match_path, info, responses_path);
       opt.rank = factor::tsvd_rank_for_bytes(info, matched_bytes);
       if (opt.rank < 1)
         throw Error(quote(match_path.string()) + " takes " + std::to_string(matched_bytes) +
@@ -93,12 +83,11 @@ int main(int argc, char** argv) {
                  {"original_bytes", info.bytes()},
                  {"compression_ratio", double(factored) / double(info.bytes())}};
     if (!match_path.empty()) m.stats()["matched_bytes"] = matched_bytes;
-    m.timing() = {{"seconds", std::chrono::duration<double>(std::chrono::steady_clock::now() -
-                                                            start)
-                                  .count()}};
+    m.timing() = {
+        {"seconds",
+         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()}};
     m.write(io::manifest_path(out));
-    tool.note("rank " + std::to_string(opt.rank) + ", " + std::to_string(factored) +
-              " bytes (1/" +
+    tool.note("rank " + std::to_string(opt.rank) + ", " + std::to_string(factored) + " bytes (1/" +
               std::to_string(int(std::lround(double(info.bytes()) / double(factored)))) +
               " of the responses) in " + out.string());
   });

@@ -1,0 +1,417 @@
+#include "factor/knmf.h"
+
+#include <omp.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+
+#include "factor/cd.h"
+#include "util/denormals.h"
+#include "util/error.h"
+
+namespace tl::factor {
+namespace {
+
+// The state of one fit: the responses in planar form, the kernels, and the factors, all per
+// channel. H is held transposed (exit point major) so that a point's terms are contiguous.
+class Engine {
+ public:
+  Engine(const responses::Reader& r, const NmfKernels& k, const NmfModelData& start,
+         const KnmfOptions& opt, const Progress& progress)
+      : info_(r.info()),
+        W_(info_.width),
+        Hh_(info_.height),
+        K_(info_.kernel_size),
+        rad_(K_ / 2),
+        T_(start.terms),
+        N_(std::size_t(W_) * Hh_),
+        KK_(info_.window()),
+        labels_(k.labels),
+        gram_(cd::gram_kernel(false)) {
+    data_.resize(3 * N_ * KK_);
+    std::vector<float> row(std::size_t(W_) * KK_ * 3);
+    for (int y = 0; y < Hh_; ++y) {
+      r.read_rows(y, 1, row);
+      for (int x = 0; x < W_; ++x)
+        for (std::size_t j = 0; j < KK_; ++j)
+          for (int c = 0; c < 3; ++c)
+            data_[(c * N_ + std::size_t(y) * W_ + x) * KK_ + j] =
+                row[(std::size_t(x) * KK_ + j) * 3 + c];
+      report(progress, double(y + 1) / Hh_, "loading responses");
+    }
+    g_.resize(std::size_t(k.count) * 3 * KK_);
+    for (int l = 0; l < k.count; ++l)
+      for (int c = 0; c < 3; ++c)
+        for (std::size_t j = 0; j < KK_; ++j)
+          g_[(std::size_t(l) * 3 + c) * KK_ + j] = k.kernels[(std::size_t(l) * KK_ + j) * 3 + c];
+    const std::vector<std::uint8_t> valid = r.valid();
+    use_.resize(N_);
+    for (std::size_t p = 0; p < N_; ++p) use_[p] = valid[p] && labels_[p] >= 0;
+    // The error's weight of entry (i, d): w = G^-alpha / n_i, n_i = ||R_i||^2 (all channels, the
+    // support) when normalising, else 1. With R~ = G s: w (R - G s)^2 = w G^2 (R / G - s)^2, so
+    // the Gram weight is G^(2 - alpha) / n_i and the right-hand side R G^(1 - alpha) / n_i.
+    const double alpha = opt.alpha;
+    gram_w_.resize(g_.size());
+    rhs_w_.resize(g_.size());
+    err_w_.resize(g_.size());
+    for (std::size_t j = 0; j < g_.size(); ++j) {
+      gram_w_[j] = float(std::pow(double(g_[j]), 2 - alpha));
+      rhs_w_[j] = float(std::pow(double(g_[j]), 1 - alpha));
+      err_w_[j] = float(std::pow(double(g_[j]), -alpha));
+    }
+    point_w_.assign(N_, 1.0f);
+    if (opt.normalise)
+      for (std::size_t p = 0; p < N_; ++p) {
+        if (!use_[p]) continue;
+        const int x = int(p % W_), y = int(p / W_);
+        double n2 = 0;
+        for (int c = 0; c < 3; ++c)
+          for (int dy = -rad_; dy <= rad_; ++dy)
+            for (int dx = -rad_; dx <= rad_; ++dx) {
+              if (x + dx < 0 || x + dx >= W_ || y + dy < 0 || y + dy >= Hh_) continue;
+              const double v = data_[(c * N_ + p) * KK_ + std::size_t(dy + rad_) * K_ + dx + rad_];
+              n2 += v * v;
+            }
+        point_w_[p] = n2 > 0 ? float(1.0 / n2) : 0.0f;
+      }
+    const std::size_t nt = N_ * T_;
+    F_ = start.F;
+    Ht_.resize(3 * nt);
+    for (int c = 0; c < 3; ++c)
+      for (int t = 0; t < T_; ++t)
+        for (std::size_t o = 0; o < N_; ++o)
+          Ht_[c * nt + o * T_ + t] = start.H[c * nt + std::size_t(t) * N_ + o];
+    V_.assign(3 * KK_ * T_, 1.0f);  // [c][d][t]: Peers' model
+    err2_.resize(N_);
+    ref2_.resize(N_);
+    scratch_.resize(std::max(1, omp_get_max_threads()));
+    const std::size_t most = std::max(KK_, N_);  // entries of one small problem
+    for (auto& s : scratch_) {
+      s.u.resize(most * T_);
+      s.rows.resize(most);
+      s.w.resize(most);
+      s.gram.resize(std::size_t(T_) * T_);
+      s.b.resize(T_);
+    }
+  }
+
+  // One sweep for channel c: every row of F, then every column of H, then every offset's V.
+  void sweep(int c) {
+    solve_f(c);
+    solve_h(c);
+    solve_v(c);
+  }
+
+  // E of channel c, and (added over the channels) each point's squared error and norm.
+  double measure(int c) {
+    const std::size_t nt = N_ * T_;
+    std::vector<double> e(N_, 0.0);
+#pragma omp parallel for schedule(static)
+    for (std::ptrdiff_t i = 0; i < std::ptrdiff_t(N_); ++i) {
+      if (!use_[i]) continue;
+      const DenormalsAsZero daz;
+      const int x = int(i % W_), y = int(i / W_);
+      const float* f = F_.data() + c * nt + std::size_t(i) * T_;
+      const float* g = kernel(c, i);
+      const float* ew = weights(err_w_, c, i);
+      const double pw = point_w_[i];
+      const float* R = data_.data() + (c * N_ + std::size_t(i)) * KK_;
+      double E = 0, s2 = 0, n2 = 0;
+      for (int dy = -rad_; dy <= rad_; ++dy) {
+        if (y + dy < 0 || y + dy >= Hh_) continue;
+        for (int dx = -rad_; dx <= rad_; ++dx) {
+          if (x + dx < 0 || x + dx >= W_) continue;
+          const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
+          const float* h = Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_;
+          const float* v = V_.data() + (c * KK_ + d) * T_;
+          float q = 0;
+          for (int t = 0; t < T_; ++t) q += f[t] * h[t] * v[t];
+          q *= g[d];
+          const double diff = double(R[d]) - q;
+          E += diff * diff * ew[d] * pw;
+          s2 += diff * diff;
+          n2 += double(R[d]) * R[d];
+        }
+      }
+      e[i] = E;
+      err2_[i] += s2;
+      ref2_[i] += n2;
+    }
+    double E = 0;
+    for (double v : e) E += v;
+    return E;
+  }
+
+  void clear_stats() {
+    std::ranges::fill(err2_, 0.0);
+    std::ranges::fill(ref2_, 0.0);
+  }
+  const std::vector<std::uint8_t>& used() const {
+    return use_;
+  }
+  const std::vector<double>& err2() const {
+    return err2_;
+  }
+  const std::vector<double>& ref2() const {
+    return ref2_;
+  }
+
+  // The factors in the file's layouts: F [3][N][T], H [3][T][N], V [3][T][K*K].
+  void store(NmfModelData& m) const {
+    const std::size_t nt = N_ * T_;
+    m.F = F_;
+    m.H.resize(3 * nt);
+    for (int c = 0; c < 3; ++c)
+      for (std::size_t o = 0; o < N_; ++o)
+        for (int t = 0; t < T_; ++t)
+          m.H[c * nt + std::size_t(t) * N_ + o] = Ht_[c * nt + o * T_ + t];
+    m.V.resize(3 * KK_ * T_);
+    for (int c = 0; c < 3; ++c)
+      for (std::size_t d = 0; d < KK_; ++d)
+        for (int t = 0; t < T_; ++t)
+          m.V[(std::size_t(c) * T_ + t) * KK_ + d] = V_[(c * KK_ + d) * T_ + t];
+  }
+
+ private:
+  struct Scratch {
+    std::vector<float> u;  // the entries' vectors, m x T
+    std::vector<const float*> rows;
+    std::vector<float> w, gram, b;
+  };
+
+  const float* kernel(int c, std::size_t p) const {
+    return weights(g_, c, p);
+  }
+  const float* weights(const std::vector<float>& w, int c, std::size_t p) const {
+    return w.data() + (std::size_t(labels_[p]) * 3 + c) * KK_;
+  }
+  // Adds entry d of point i (u = a .* b) to the problem in s.
+  void add_entry(Scratch& s, int& m, int c, std::size_t i, std::size_t d, const float* a,
+                 const float* b) const {
+    const float pw = point_w_[i];
+    add(s, m, a, b, weights(gram_w_, c, i)[d] * pw,
+        weights(rhs_w_, c, i)[d] * pw * data_[(c * N_ + i) * KK_ + d]);
+  }
+
+  // Solves x (T floats) from the m entries gathered in s: A = sum w u u^T, b as gathered.
+  void solve(Scratch& s, int m, float* x) const {
+    if (m == 0) return;  // nothing constrains x
+    for (int j = 0; j < m; ++j) s.rows[j] = s.u.data() + std::size_t(j) * T_;
+    gram_(s.rows.data(), s.w.data(), m, T_, s.gram.data());
+    cd::nnls(s.gram.data(), s.b.data(), x, T_);
+  }
+
+  // Adds entry (u = a .* b, weight w, response value rv) to the problem in s.
+  void add(Scratch& s, int& m, const float* a, const float* b, float w, float rv) const {
+    float* u = s.u.data() + std::size_t(m) * T_;
+    for (int t = 0; t < T_; ++t) {
+      u[t] = a[t] * b[t];
+      s.b[t] += rv * u[t];
+    }
+    s.w[m++] = w;
+  }
+
+  // Row i of F: entries o in i's window, u = H_o .* V_d.
+  void solve_f(int c) {
+    const std::size_t nt = N_ * T_;
+#pragma omp parallel
+    {
+      const DenormalsAsZero daz;
+      Scratch& s = scratch_[omp_get_thread_num()];
+#pragma omp for schedule(static)
+      for (std::ptrdiff_t i = 0; i < std::ptrdiff_t(N_); ++i) {
+        if (!use_[i]) continue;
+        const int x = int(i % W_), y = int(i / W_);
+        std::fill(s.b.begin(), s.b.end(), 0.0f);
+        int m = 0;
+        for (int dy = -rad_; dy <= rad_; ++dy) {
+          if (y + dy < 0 || y + dy >= Hh_) continue;
+          for (int dx = -rad_; dx <= rad_; ++dx) {
+            if (x + dx < 0 || x + dx >= W_) continue;
+            const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
+            add_entry(s, m, c, i, d, Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_,
+                      V_.data() + (c * KK_ + d) * T_);
+          }
+        }
+        solve(s, m, F_.data() + c * nt + std::size_t(i) * T_);
+      }
+    }
+  }
+
+  // Column o of H: entries i whose window holds o (d = o - i), u = F_i .* V_d.
+  void solve_h(int c) {
+    const std::size_t nt = N_ * T_;
+#pragma omp parallel
+    {
+      const DenormalsAsZero daz;
+      Scratch& s = scratch_[omp_get_thread_num()];
+#pragma omp for schedule(static)
+      for (std::ptrdiff_t o = 0; o < std::ptrdiff_t(N_); ++o) {
+        const int ox = int(o % W_), oy = int(o / W_);
+        std::fill(s.b.begin(), s.b.end(), 0.0f);
+        int m = 0;
+        for (int dy = -rad_; dy <= rad_; ++dy) {
+          const int iy = oy - dy;
+          if (iy < 0 || iy >= Hh_) continue;
+          for (int dx = -rad_; dx <= rad_; ++dx) {
+            const int ix = ox - dx;
+            if (ix < 0 || ix >= W_) continue;
+            const std::size_t i = std::size_t(iy) * W_ + ix;
+            if (!use_[i]) continue;
+            const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
+            add_entry(s, m, c, i, d, F_.data() + c * nt + i * T_, V_.data() + (c * KK_ + d) * T_);
+          }
+        }
+        solve(s, m, Ht_.data() + c * nt + std::size_t(o) * T_);
+      }
+    }
+  }
+
+  // V at offset d: entries i with i + d inside the grid, u = F_i .* H_{i+d}.
+  void solve_v(int c) {
+    const std::size_t nt = N_ * T_;
+#pragma omp parallel
+    {
+      const DenormalsAsZero daz;
+      Scratch& s = scratch_[omp_get_thread_num()];
+#pragma omp for schedule(static)
+      for (std::ptrdiff_t d = 0; d < std::ptrdiff_t(KK_); ++d) {
+        const int dx = int(d % K_) - rad_, dy = int(d / K_) - rad_;
+        std::fill(s.b.begin(), s.b.end(), 0.0f);
+        int m = 0;
+        for (int y = std::max(0, -dy); y < std::min(Hh_, Hh_ - dy); ++y)
+          for (int x = std::max(0, -dx); x < std::min(W_, W_ - dx); ++x) {
+            const std::size_t i = std::size_t(y) * W_ + x;
+            if (!use_[i]) continue;
+            add_entry(s, m, c, i, d, F_.data() + c * nt + i * T_,
+                      Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_);
+          }
+        solve(s, m, V_.data() + (c * KK_ + d) * T_);
+      }
+    }
+  }
+
+  responses::Info info_;
+  int W_, Hh_, K_, rad_, T_;
+  std::size_t N_, KK_;
+  const std::vector<std::int32_t>& labels_;
+  cd::GramFn gram_;
+  std::vector<float> data_;                    // [rgb][N][K*K]
+  std::vector<float> g_;                       // [C][rgb][K*K]
+  std::vector<float> gram_w_, rhs_w_, err_w_;  // G^(2-alpha), G^(1-alpha), G^-alpha: as g_
+  std::vector<float> point_w_;                 // 1 / ||R_i||^2, or 1
+  std::vector<std::uint8_t> use_;              // measured and in a cluster
+  std::vector<float> F_, Ht_, V_;              // [rgb][N][T], [rgb][N][T], [rgb][K*K][T]
+  std::vector<double> err2_, ref2_;
+  std::vector<Scratch> scratch_;
+};
+
+std::string megabytes(std::size_t bytes) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.1f MB", double(bytes) / 1e6);
+  return buf;
+}
+
+}  // namespace
+
+bool KnmfOptions::IsValid(std::string* error) const {
+  NmfOptions o;
+  o.terms = terms;
+  o.iterations = std::min(iterations, start_iterations);
+  o.tolerance = tolerance;
+  if (!o.IsValid(error)) return false;
+  if (!std::isfinite(alpha) || alpha < 0 || alpha > 2) {
+    *error = "alpha must be between 0 and 2, got " + std::to_string(alpha);
+    return false;
+  }
+  return true;
+}
+
+std::size_t knmf_bytes(const responses::Info& info, int terms, int clusters) {
+  const std::size_t n = std::size_t(info.width) * info.height, kk = info.window();
+  return 4 * (3 * 2 * n * std::size_t(terms) + 3 * std::size_t(terms) * kk +
+              std::size_t(clusters) * kk * 3);
+}
+
+int knmf_terms_for_bytes(const responses::Info& info, int clusters, std::size_t bytes) {
+  const std::size_t n = std::size_t(info.width) * info.height;
+  int t = 0;
+  while (std::size_t(t + 1) <= n && knmf_bytes(info, t + 1, clusters) <= bytes) ++t;
+  return t;
+}
+
+std::size_t knmf_memory_needed(const responses::Info& info, int terms, int threads) {
+  const std::size_t n = std::size_t(info.width) * info.height, kk = info.window(), f = 4;
+  std::size_t bytes = 3 * n * kk * f;                   // the responses, planar
+  bytes += 3 * 2 * n * terms * f + 3 * kk * terms * f;  // F, H, V
+  bytes += n * (2 * sizeof(double) + 1) + n * sizeof(double);
+  bytes += std::size_t(std::max(1, threads)) * std::max(kk, n) * (terms + 2) * f;
+  return bytes;
+}
+
+KnmfResult factor_knmf(const responses::Reader& r, const NmfKernels& k, const KnmfOptions& opt,
+                       const Progress& progress) {
+  using Clock = std::chrono::steady_clock;
+  const auto start = Clock::now();
+  if (std::string why; !opt.IsValid(&why)) throw Error(why, "fix the option");
+  const responses::Info& info = r.info();
+  const std::size_t budget = opt.memory_budget ? opt.memory_budget : default_memory_budget();
+  const std::size_t need = knmf_memory_needed(info, opt.terms, omp_get_max_threads());
+  if (need > budget)
+    throw Error("knmf holds the responses in memory and needs " + megabytes(need) +
+                    "; the budget is " + megabytes(budget),
+                "raise --memory-mb, or use nmf, which streams");
+
+  NmfOptions nopt;
+  nopt.terms = opt.terms;
+  nopt.iterations = opt.start_iterations;
+  nopt.tolerance = opt.tolerance;
+  nopt.seed = opt.seed;
+  nopt.memory_budget = opt.memory_budget;
+  nopt.scheme = NmfScheme::kCoordinate;
+  NmfResult begin = factor_nmf(r, k, nopt, scaled(progress, 0.0, 0.3));
+
+  KnmfResult res;
+  res.start = begin.summary;
+  NmfModelData& m = res.model;
+  m = std::move(begin.model);
+  Engine e(r, k, m, opt, scaled(progress, 0.3, 0.35));
+  NmfSummary& s = res.summary;
+  e.clear_stats();
+  for (int c = 0; c < 3; ++c) s.initial_error[c] = e.measure(c);  // nmf's E when alpha = 1
+  s.final_error = s.initial_error;
+  double iteration_seconds = 0;
+  for (int it = 1; it <= opt.iterations; ++it) {
+    const auto t0 = Clock::now();
+    std::array<double, 3> E{};
+    e.clear_stats();
+    for (int c = 0; c < 3; ++c) {
+      e.sweep(c);
+      E[c] = e.measure(c);
+    }
+    iteration_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+    m.error_history.push_back(E);
+    bool settled = true;
+    for (int c = 0; c < 3; ++c)
+      if (s.final_error[c] > 0 && (s.final_error[c] - E[c]) / s.final_error[c] >= opt.tolerance)
+        settled = false;
+    s.final_error = E;
+    s.iterations = it;
+    s.converged = settled;
+    char msg[96];
+    std::snprintf(msg, sizeof msg, "iteration %d/%d: error %.4g", it, opt.iterations,
+                  E[0] + E[1] + E[2]);
+    report(progress, 0.35 + 0.65 * double(it) / opt.iterations, msg);
+    if (settled) break;
+  }
+  summarise_responses(info, e.used(), e.err2(), e.ref2(), s);
+  e.store(m);
+  s.memory_planned = need;
+  s.seconds_per_iteration = s.iterations ? iteration_seconds / s.iterations : 0.0;
+  s.seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  return res;
+}
+
+}  // namespace tl::factor
