@@ -109,8 +109,42 @@ class NmfTest : public test_support::TempDirTest {
                  [&](int x, int y, int dx, int dy, int c) { return e.value(x, y, dx, dy, c); });
   }
 
+  // The responses of `e` times noise in [0.5, 1.5) (seed `seed`), the points of `valid` only.
+  fs::path write_noisy(const Exact& e, std::uint64_t seed, std::vector<std::uint8_t> valid) {
+    Rng rng(seed);
+    return write(
+        "r.h5", e.W, e.W, e.K,
+        [&](int x, int y, int dx, int dy, int c) {
+          return e.value(x, y, dx, dy, c) * float(0.5 + rng.uniform());
+        },
+        std::move(valid));
+  }
+
   int threads_ = 1;
 };
+
+// Channel c of `data` (the responses of r, all rows) and of the kernels as dense N x N matrices
+// R and G over the support, 0 elsewhere: the dense references' view of the problem.
+void dense_support(const responses::Info& info, const std::vector<float>& data,
+                   const std::vector<std::uint8_t>& valid, const NmfKernels& k, int c,
+                   std::vector<double>& R, std::vector<double>& G) {
+  const int W = info.width, K = info.kernel_size, h = K / 2, N = W * info.height;
+  const std::size_t per = info.window() * 3;
+  R.assign(std::size_t(N) * N, 0);
+  G.assign(std::size_t(N) * N, 0);
+  for (int i = 0; i < N; ++i) {
+    if (!valid[i]) continue;
+    const int x = i % W, y = i / W;
+    for (int dy = -h; dy <= h; ++dy)
+      for (int dx = -h; dx <= h; ++dx) {
+        if (!in_support(info, x, y, dx, dy)) continue;
+        const int o = (y + dy) * W + x + dx;
+        const std::size_t j = responses::window_index(K, dx, dy, c);
+        R[std::size_t(i) * N + o] = data[i * per + j];
+        G[std::size_t(i) * N + o] = k.kernels[k.labels[i] * per + j];
+      }
+  }
+}
 
 constexpr NmfScheme kSchemes[] = {NmfScheme::kMultiplicative, NmfScheme::kCoordinate};
 
@@ -262,16 +296,9 @@ TEST_F(NmfTest, TiledUpdatesMatchADenseReference) {
   // One iteration from the state after the first, computed with dense N x N matrices masked
   // to the support, against the tiled engine's second iteration.
   const Exact e(9, 5, 3);
-  Rng rng(2);
   std::vector<std::uint8_t> valid(81, 1);
   valid[40] = 0;
-  const fs::path path = write(
-      "r.h5", 9, 9, 5,
-      [&](int x, int y, int dx, int dy, int c) {
-        return e.value(x, y, dx, dy, c) * float(0.5 + rng.uniform());
-      },
-      valid);
-  const responses::Reader r(path);
+  const responses::Reader r(write_noisy(e, 2, valid));
   std::vector<float> data(r.info().row_floats() * 9);
   r.read_rows(0, 9, data);
   NmfOptions opt;
@@ -284,21 +311,10 @@ TEST_F(NmfTest, TiledUpdatesMatchADenseReference) {
   const NmfModelData second = factor_nmf(r, e.k, opt).model;
   const int N = 81, T = 2;
   for (int c = 0; c < 3; ++c) {
-    std::vector<double> R(N * N, 0), G(N * N, 0), F(N * T), H(T * N);
+    std::vector<double> R, G, F(N * T), H(T * N);
     for (int i = 0; i < N * T; ++i) F[i] = first.F[c * N * T + i];
     for (int i = 0; i < N * T; ++i) H[i] = first.H[c * N * T + i];
-    for (int i = 0; i < N; ++i) {
-      if (!valid[i]) continue;
-      const int x = i % 9, y = i / 9;
-      for (int dy = -2; dy <= 2; ++dy)
-        for (int dx = -2; dx <= 2; ++dx) {
-          if (!in_support(r.info(), x, y, dx, dy)) continue;
-          const int o = (y + dy) * 9 + x + dx;
-          const std::size_t k = responses::window_index(5, dx, dy, c);
-          R[i * N + o] = data[i * 75 + k];
-          G[i * N + o] = e.k.kernels[e.k.labels[i] * 75 + k];
-        }
-    }
+    dense_support(r.info(), data, valid, e.k, c, R, G);
     auto Q = [&](int i, int o) {
       double p = 0;
       for (int t = 0; t < T; ++t) p += F[i * T + t] * H[t * N + o];
@@ -332,16 +348,9 @@ TEST_F(NmfTest, CoordinateDescentMatchesADenseReference) {
   // state before it, with dense N x N weights: per column of H and then per row of F, the Gram
   // matrix and right-hand side summed directly and the same cyclic sweeps, in double.
   const Exact e(9, 5, 3);
-  Rng rng(3);
   std::vector<std::uint8_t> valid(81, 1);
   valid[31] = 0;
-  const fs::path path = write(
-      "r.h5", 9, 9, 5,
-      [&](int x, int y, int dx, int dy, int c) {
-        return e.value(x, y, dx, dy, c) * float(0.5 + rng.uniform());
-      },
-      valid);
-  const responses::Reader r(path);
+  const responses::Reader r(write_noisy(e, 3, valid));
   std::vector<float> data(r.info().row_floats() * 9);
   r.read_rows(0, 9, data);
   NmfOptions opt;
@@ -363,21 +372,10 @@ TEST_F(NmfTest, CoordinateDescentMatchesADenseReference) {
       }
   };
   for (int c = 0; c < 3; ++c) {
-    std::vector<double> R(N * N, 0), G(N * N, 0), F(N * T), H(T * N);
+    std::vector<double> R, G, F(N * T), H(T * N);
     for (int i = 0; i < N * T; ++i) F[i] = first.F[c * N * T + i];
     for (int i = 0; i < N * T; ++i) H[i] = first.H[c * N * T + i];
-    for (int i = 0; i < N; ++i) {
-      if (!valid[i]) continue;
-      const int x = i % 9, y = i / 9;
-      for (int dy = -2; dy <= 2; ++dy)
-        for (int dx = -2; dx <= 2; ++dx) {
-          if (!in_support(r.info(), x, y, dx, dy)) continue;
-          const int o = (y + dy) * 9 + x + dx;
-          const std::size_t k = responses::window_index(5, dx, dy, c);
-          R[i * N + o] = data[i * 75 + k];
-          G[i * N + o] = e.k.kernels[e.k.labels[i] * 75 + k];
-        }
-    }
+    dense_support(r.info(), data, valid, e.k, c, R, G);
     for (int o = 0; o < N; ++o) {
       std::vector<double> A(T * T, 0), b(T, 0);
       for (int i = 0; i < N; ++i)
