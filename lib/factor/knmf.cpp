@@ -41,11 +41,7 @@ class Engine {
                 row[(std::size_t(x) * KK_ + j) * 3 + c];
       report(progress, double(y + 1) / Hh_, "loading responses");
     }
-    g_.resize(std::size_t(k.count) * 3 * KK_);
-    for (int l = 0; l < k.count; ++l)
-      for (int c = 0; c < 3; ++c)
-        for (std::size_t j = 0; j < KK_; ++j)
-          g_[(std::size_t(l) * 3 + c) * KK_ + j] = k.kernels[(std::size_t(l) * KK_ + j) * 3 + c];
+    g_ = planar_kernels(k, KK_);
     const std::vector<std::uint8_t> valid = r.valid();
     use_.resize(N_);
     for (std::size_t p = 0; p < N_; ++p) use_[p] = valid[p] && labels_[p] >= 0;
@@ -108,36 +104,39 @@ class Engine {
   double measure(int c) {
     const std::size_t nt = N_ * T_;
     std::vector<double> e(N_, 0.0);
-#pragma omp parallel for schedule(static)
-    for (std::ptrdiff_t i = 0; i < std::ptrdiff_t(N_); ++i) {
-      if (!use_[i]) continue;
+#pragma omp parallel
+    {
       const DenormalsAsZero daz;
-      const int x = int(i % W_), y = int(i / W_);
-      const float* f = F_.data() + c * nt + std::size_t(i) * T_;
-      const float* g = kernel(c, i);
-      const float* ew = weights(err_w_, c, i);
-      const double pw = point_w_[i];
-      const float* R = data_.data() + (c * N_ + std::size_t(i)) * KK_;
-      double E = 0, s2 = 0, n2 = 0;
-      for (int dy = -rad_; dy <= rad_; ++dy) {
-        if (y + dy < 0 || y + dy >= Hh_) continue;
-        for (int dx = -rad_; dx <= rad_; ++dx) {
-          if (x + dx < 0 || x + dx >= W_) continue;
-          const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
-          const float* h = Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_;
-          const float* v = V_.data() + (c * KK_ + d) * T_;
-          float q = 0;
-          for (int t = 0; t < T_; ++t) q += f[t] * h[t] * v[t];
-          q *= g[d];
-          const double diff = double(R[d]) - q;
-          E += diff * diff * ew[d] * pw;
-          s2 += diff * diff;
-          n2 += double(R[d]) * R[d];
+#pragma omp for schedule(static)
+      for (std::ptrdiff_t i = 0; i < std::ptrdiff_t(N_); ++i) {
+        if (!use_[i]) continue;
+        const int x = int(i % W_), y = int(i / W_);
+        const float* f = F_.data() + c * nt + std::size_t(i) * T_;
+        const float* g = kernel(c, i);
+        const float* ew = weights(err_w_, c, i);
+        const double pw = point_w_[i];
+        const float* R = data_.data() + (c * N_ + std::size_t(i)) * KK_;
+        double E = 0, s2 = 0, n2 = 0;
+        for (int dy = -rad_; dy <= rad_; ++dy) {
+          if (y + dy < 0 || y + dy >= Hh_) continue;
+          for (int dx = -rad_; dx <= rad_; ++dx) {
+            if (x + dx < 0 || x + dx >= W_) continue;
+            const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
+            const float* h = Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_;
+            const float* v = V_.data() + (c * KK_ + d) * T_;
+            float q = 0;
+            for (int t = 0; t < T_; ++t) q += f[t] * h[t] * v[t];
+            q *= g[d];
+            const double diff = double(R[d]) - q;
+            E += diff * diff * ew[d] * pw;
+            s2 += diff * diff;
+            n2 += double(R[d]) * R[d];
+          }
         }
+        e[i] = E;
+        err2_[i] += s2;
+        ref2_[i] += n2;
       }
-      e[i] = E;
-      err2_[i] += s2;
-      ref2_[i] += n2;
     }
     double E = 0;
     for (double v : e) E += v;

@@ -380,14 +380,7 @@ class Engine {
           inv_[(std::size_t(l) * 3 + c) * g.KK + j] = 1.0f / v;
           padded_[((std::size_t(l) * 3 + c) * g.K + j / g.K) * pad_len_ + pad_ + j % g.K] = v;
         }
-    if (cd_buffers_) {
-      g_plain_.resize(inv_.size());
-      for (int l = 0; l < k.count; ++l)
-        for (int c = 0; c < 3; ++c)
-          for (std::size_t j = 0; j < g.KK; ++j)
-            g_plain_[(std::size_t(l) * 3 + c) * g.KK + j] =
-                k.kernels[(std::size_t(l) * g.KK + j) * 3 + c];
-    }
+    if (cd_buffers_) g_plain_ = planar_kernels(k, g.KK);
     const std::size_t nt = g.N * g.T;
     F_.resize(3 * nt);
     H_.resize(3 * nt);
@@ -477,7 +470,8 @@ class Engine {
     return E;
   }
 
-  // Coordinate descent (true) or multiplicative updates for the next iterations.
+  // Coordinate descent (true) or multiplicative updates for the next iterations; always
+  // multiplicative unless the scheme is coordinate descent.
   void set_cd(bool on) {
     cd_ = on && cd_buffers_;
   }
@@ -578,7 +572,7 @@ class Engine {
 
   // Coordinate descent's H half: with F fixed, column o of H minimises h^T A_o h - 2 h^T b_o,
   //   A_o = sum_i G_io f_i f_i^T   (i over the points whose window holds o),  b_o = (F^T Rd)_o,
-  // b_o from the last pass, A_o from F and the kernels alone (Z^T Z, Z's rows sqrt(g) f_i).
+  // b_o from the last pass, A_o from F and the kernels alone.
   // Columns are independent, so the result does not depend on the thread count.
   void solve_columns() {
     const int T = g_.T, K = g_.K, r = g_.r, W = g_.W;
@@ -819,6 +813,15 @@ std::string NmfSummary::BriefReport() const {
   return buf;
 }
 
+std::vector<float> planar_kernels(const NmfKernels& k, std::size_t kk) {
+  std::vector<float> out(std::size_t(k.count) * 3 * kk);
+  for (int l = 0; l < k.count; ++l)
+    for (int c = 0; c < 3; ++c)
+      for (std::size_t j = 0; j < kk; ++j)
+        out[(std::size_t(l) * 3 + c) * kk + j] = k.kernels[(std::size_t(l) * kk + j) * 3 + c];
+  return out;
+}
+
 NmfKernels single_cluster(const responses::Reader& r, const std::string& mode, double eps,
                           const Progress& progress) {
   const std::vector<std::uint8_t> valid = r.valid();
@@ -1016,7 +1019,7 @@ NmfResult factor_nmf(const responses::Reader& r, const NmfKernels& k, const NmfO
     const auto it_start = Clock::now();
     const double cpu_start = process_cpu_seconds();
     const bool last = it == opt.iterations;
-    e.set_cd(opt.scheme == NmfScheme::kCoordinate && it > kCoordinateWarmUp);
+    e.set_cd(it > kCoordinateWarmUp);  // with the multiplicative scheme it stays off
     e.update_h();
     const std::array<double, 3> E = e.pass(true, !last);
     iteration_seconds += std::chrono::duration<double>(Clock::now() - it_start).count();

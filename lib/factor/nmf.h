@@ -80,6 +80,10 @@ struct NmfKernels {
   double eps = 0;                    // the floor they carry
 };
 
+// The kernels per cluster and channel, [C][rgb][K*K] (k.kernels is [C][K*K][rgb]), so that
+// one channel's kernel is contiguous; kk = K*K.
+std::vector<float> planar_kernels(const NmfKernels& k, std::size_t kk);
+
 // One cluster (Peers' C = 1): every measured point, the mean (or max) kernel over all of them,
 // floored at eps * max. Reads the responses once.
 NmfKernels single_cluster(const responses::Reader& r, const std::string& mode, double eps,
