@@ -123,3 +123,28 @@ assert e['method'] == 'svd-ga', e"
   assert_failure 2
   assert_output --partial "exists; pass --overwrite"
 }
+
+@test "--match takes the most terms that fit the other model's storage; not with --terms" {
+  truth
+  nmf t.h5 --terms 2 --iterations 5 -o nmf.h5 -q
+  run svd-ga t.h5 --match nmf.h5 --transform 0 -o m.h5 -q
+  assert_success
+  run /usr/bin/python3 - <<'PY'
+import json
+nmf = json.load(open("nmf.h5.json"))["stats"]["factored_bytes"]
+m = json.load(open("m.h5.json"))
+k, s = m["terms"], m["stats"]
+size = lambda k: 3 * k * (1024 + 1 + 225) * 4
+assert size(k) <= nmf < size(k + 1), (k, nmf)
+assert s["factored_bytes"] == size(k) and s["matched_bytes"] == nmf, s
+assert [i["path"] for i in m["inputs"]] == ["t.h5", "nmf.h5"], m["inputs"]
+PY
+  assert_success
+  run svd-ga t.h5 --match nmf.h5 --terms 2 -o x.h5
+  assert_failure 2
+  assert_output --partial "give at most one of --terms and --match"
+  run svd-ga t.h5 --match missing.h5 -o x.h5
+  assert_failure 1
+  assert_output --partial "missing.h5"
+  assert_not_exist x.h5
+}

@@ -4,7 +4,9 @@
 #include <filesystem>
 
 #include "cli/tool.h"
+#include "factor/model.h"
 #include "factor/svdga.h"
+#include "factor/tsvd.h"
 #include "io/manifest.h"
 #include "util/error.h"
 
@@ -19,7 +21,9 @@ const char* kExamples =
     "  svd-ga responses.h5 --transform 0 --terms 1 -o model-svdga.h5\n"
     "      the untransformed rank-1 model (no search)\n"
     "  svd-ga responses.h5 --algorithm cmaes --fitness-rows 2000 --seed 7 -o model-svdga.h5\n"
-    "      search with CMA-ES on 2000 seeded rows; the final model uses every row\n";
+    "      search with CMA-ES on 2000 seeded rows; the final model uses every row\n"
+    "  svd-ga truth.h5 --match model-nmf.h5 -o model-svdga.h5\n"
+    "      as many terms as fit in model-nmf.h5's storage (equal-storage comparisons)\n";
 
 }  // namespace
 
@@ -29,15 +33,20 @@ int main(int argc, char** argv) {
                  "R'(xi, d) tuned by a genetic algorithm, then K rank-1 terms per colour channel, "
                  "each the best rank-1 fit of the residual of the terms before.",
                  kExamples);
-  fs::path responses_path;
+  fs::path responses_path, match_path;
   factor::SvdGaOptions opt;
   int fitness_rows = 0;
   tool.app()
       .add_option("responses", responses_path, "Input responses.h5 (responses/1)")
       ->required();
   tool.describe_output("Output model-svdga.h5 (a manifest is written beside it as .json)");
-  tool.option("--terms", opt.terms, "Rank-1 terms K per colour channel (1..kernel_size^2)",
-              INT32_MIN, INT32_MAX);
+  auto* terms = tool.option("--terms", opt.terms,
+                            "Rank-1 terms K per colour channel (1..kernel_size^2)", INT32_MIN,
+                            INT32_MAX);
+  auto* match = tool.option("--match", match_path,
+                            "A model of the same responses: take the most terms whose float32 "
+                            "storage, K (N + 1 + K^2) per channel, does not exceed its factored "
+                            "bytes (instead of --terms)");
   tool.option("--transform", opt.transform,
               "Transformation ID: 0 none, 1 ln(1+R/a_s), 2 ln(a_d+R/a_s), 3 linear within "
               "|d| <= range, ln(1+R/(a_s max)) outside (docs/svd-ga.md)",
@@ -65,14 +74,28 @@ int main(int argc, char** argv) {
     const auto start = std::chrono::steady_clock::now();
     const fs::path out = tool.standard().output;
     const fs::path params = tool.standard().params_file;
-    io::check_output(out, tool.standard().overwrite, {responses_path, params});
-    io::check_output(io::manifest_path(out), true, {responses_path, params});
+    if (terms->count() && match->count())
+      throw UsageError("give at most one of --terms and --match");
+    io::check_output(out, tool.standard().overwrite, {responses_path, match_path, params});
+    io::check_output(io::manifest_path(out), true, {responses_path, match_path, params});
     opt.seed = tool.standard().seed;
     opt.fitness_rows = std::size_t(fitness_rows);
     if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
 
     const responses::Reader r(responses_path);
     const responses::Info& info = r.info();
+    std::size_t matched_bytes = 0;
+    if (!match_path.empty()) {
+      matched_bytes = factor::matched_bytes(match_path, info, responses_path);
+      // K terms of Kurt's model are stored as K rank-1 terms of the truncated SVD are:
+      // 3 K (N + 1 + K^2) floats, so the same count answers.
+      opt.terms = factor::tsvd_rank_for_bytes(info, matched_bytes);
+      if (opt.terms < 1)
+        throw Error(quote(match_path.string()) + " takes " + std::to_string(matched_bytes) +
+                        " bytes, less than a one-term model (" +
+                        std::to_string(factor::tsvd_bytes(info, 1)) + " bytes)",
+                    "pass --terms to choose the terms yourself");
+    }
     if (std::size_t(opt.terms) > info.window())
       throw UsageError("--terms " + std::to_string(opt.terms) + " exceeds kernel_size^2 = " +
                        std::to_string(info.window()) + " of " + quote(responses_path.string()));
@@ -85,6 +108,7 @@ int main(int argc, char** argv) {
     const factor::SvdGaModelData& model = res.model;
     io::Manifest m = tool.manifest("model-svdga/1");
     m.add_input(responses_path);
+    if (!match_path.empty()) m.add_input(match_path);
     if (!params.empty()) m.add_input(params);
     m.add_output(out);
     m["terms"] = opt.terms;
@@ -115,6 +139,7 @@ int main(int argc, char** argv) {
                  {"factored_bytes_double", values * sizeof(double)},
                  {"original_bytes_double", original * sizeof(double)},
                  {"compression_ratio", double(values) / double(original)}};
+    if (!match_path.empty()) m.stats()["matched_bytes"] = matched_bytes;
     m.timing() = {{"seconds",
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()},
                   {"search_seconds", s.search_seconds}};
