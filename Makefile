@@ -36,8 +36,9 @@ test-asan:
 bench: build
 	MAKEFLAGS= cmake --build $(BUILD) -j$(JOBS) --target benchmarks
 
-# docs/results.md: the rig-sim catalogue through nmf and the equal-storage truncated SVD, plus
-# bench_nmf's figures (scripts/results.mk; resumable; RESULTS_PRESET=small for a quick run).
+# docs/results.md, .json and -curve.png: the rig-sim catalogue through every method at equal
+# storage, plus bench_nmf's figures (scripts/results.mk; resumable; RESULTS_PRESET=small for a
+# quick run).
 results: bench
 	$(MAKE) -f scripts/results.mk BUILD=$(BUILD)
 

@@ -21,6 +21,8 @@ packages=(
   libpng-dev
   bats bats-support bats-assert bats-file jq
   python3 python3-jsonschema
+  # make results: scikit-learn's NMF as the outside anchor (scripts/sklearn_nmf.py), the curve
+  python3-numpy python3-h5py python3-sklearn python3-matplotlib
 )
 
 missing=()

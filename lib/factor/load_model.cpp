@@ -49,4 +49,19 @@ std::size_t matched_bytes(const std::filesystem::path& match, const responses::I
   return other->factored_bytes();
 }
 
+MatchedSize match_size(const std::filesystem::path& match, const responses::Info& info,
+                       const std::filesystem::path& responses,
+                       const std::function<int(std::size_t)>& size_for,
+                       std::size_t smallest_bytes, const std::string& smallest,
+                       const std::string& option) {
+  MatchedSize m;
+  m.bytes = matched_bytes(match, info, responses);
+  m.size = size_for(m.bytes);
+  if (m.size < 1)
+    throw Error(quote(match.string()) + " takes " + std::to_string(m.bytes) + " bytes, less than " +
+                    smallest + " (" + std::to_string(smallest_bytes) + " bytes)",
+                "pass " + option + " to choose it yourself");
+  return m;
+}
+
 }  // namespace tl::factor

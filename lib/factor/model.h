@@ -26,6 +26,7 @@
 
 #include <cstddef>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <span>
 #include <string>
@@ -64,5 +65,18 @@ std::unique_ptr<Model> load_model(const std::filesystem::path& path);
 // Throws tl::Error naming both files otherwise.
 std::size_t matched_bytes(const std::filesystem::path& match, const responses::Info& info,
                           const std::filesystem::path& responses);
+
+// A model size chosen to fit another model's storage (the tools' --match).
+struct MatchedSize {
+  std::size_t bytes = 0;  // the other model's factored bytes
+  int size = 0;           // the most terms (or rank) whose model takes no more
+};
+// matched_bytes(), then size_for(bytes). Throws tl::Error when not even size 1 fits:
+// `smallest` names that model ("a rank-1 model") and `option` the flag that sets the size by hand.
+MatchedSize match_size(const std::filesystem::path& match, const responses::Info& info,
+                       const std::filesystem::path& responses,
+                       const std::function<int(std::size_t)>& size_for,
+                       std::size_t smallest_bytes, const std::string& smallest,
+                       const std::string& option);
 
 }  // namespace tl::factor

@@ -85,13 +85,12 @@ int main(int argc, char** argv) {
     const factor::NmfKernels k = kernels.load(r, scaled(progress, 0, 0.05));
     std::size_t matched = 0;
     if (!match_path.empty()) {
-      matched = factor::matched_bytes(match_path, info, responses_path);
-      opt.terms = factor::knmf_terms_for_bytes(info, k.count, matched);
-      if (opt.terms < 1)
-        throw Error(quote(match_path.string()) + " takes " + std::to_string(matched) +
-                        " bytes, less than a one-term model (" +
-                        std::to_string(factor::knmf_bytes(info, 1, k.count)) + " bytes)",
-                    "pass --terms to choose the terms yourself");
+      const auto m = factor::match_size(
+          match_path, info, responses_path,
+          [&](std::size_t bytes) { return factor::knmf_terms_for_bytes(info, k.count, bytes); },
+          factor::knmf_bytes(info, 1, k.count), "a one-term model", "--terms");
+      matched = m.bytes;
+      opt.terms = m.size;
     }
     const factor::KnmfResult res = factor::factor_knmf(r, k, opt, scaled(progress, 0.05, 1));
     factor::write_nmf_model(out, res.model);

@@ -86,15 +86,14 @@ int main(int argc, char** argv) {
     const responses::Info& info = r.info();
     std::size_t matched_bytes = 0;
     if (!match_path.empty()) {
-      matched_bytes = factor::matched_bytes(match_path, info, responses_path);
       // K terms of Kurt's model are stored as K rank-1 terms of the truncated SVD are:
       // 3 K (N + 1 + K^2) floats, so the same count answers.
-      opt.terms = factor::tsvd_rank_for_bytes(info, matched_bytes);
-      if (opt.terms < 1)
-        throw Error(quote(match_path.string()) + " takes " + std::to_string(matched_bytes) +
-                        " bytes, less than a one-term model (" +
-                        std::to_string(factor::tsvd_bytes(info, 1)) + " bytes)",
-                    "pass --terms to choose the terms yourself");
+      const auto m = factor::match_size(
+          match_path, info, responses_path,
+          [&](std::size_t bytes) { return factor::tsvd_rank_for_bytes(info, bytes); },
+          factor::tsvd_bytes(info, 1), "a one-term model", "--terms");
+      matched_bytes = m.bytes;
+      opt.terms = m.size;
     }
     if (std::size_t(opt.terms) > info.window())
       throw UsageError("--terms " + std::to_string(opt.terms) + " exceeds kernel_size^2 = " +

@@ -54,13 +54,12 @@ int main(int argc, char** argv) {
     const responses::Info& info = r.info();
     std::size_t matched_bytes = 0;
     if (!match_path.empty()) {
-      matched_bytes = factor::matched_bytes(match_path, info, responses_path);
-      opt.rank = factor::tsvd_rank_for_bytes(info, matched_bytes);
-      if (opt.rank < 1)
-        throw Error(quote(match_path.string()) + " takes " + std::to_string(matched_bytes) +
-                        " bytes, less than a rank-1 model (" +
-                        std::to_string(factor::tsvd_bytes(info, 1)) + " bytes)",
-                    "pass --rank to choose the rank yourself");
+      const auto m = factor::match_size(
+          match_path, info, responses_path,
+          [&](std::size_t bytes) { return factor::tsvd_rank_for_bytes(info, bytes); },
+          factor::tsvd_bytes(info, 1), "a rank-1 model", "--rank");
+      matched_bytes = m.bytes;
+      opt.rank = m.size;
     }
     const factor::TsvdModelData model = factor::factor_tsvd(r, opt, tool.progress());
     factor::write_tsvd_model(out, model);
