@@ -238,7 +238,7 @@ def quality(runs):
             out.append(
                 f"| {r.name} | {name} | {m.size} | {m.bytes:,} | {e['ratio_text']} | "
                 f"{100 * r.storage_gap(stem):+.1f}% | {errors_text(e['relative_error'])} | "
-                f"{e['relative_error_squared']['avg']:.5f} | {m.relight:.5f} | {psnr_text(e)} | "
+                f"{e['relative_error_squared']['avg']:.3g} | {m.relight:.5f} | {psnr_text(e)} | "
                 f"{m.negative:.2g} | {m.iterations} |"
             )
     return out + [""]
@@ -279,6 +279,22 @@ def verdict(runs):
             losses = r.standing()
             if losses:
                 lines.append(f"- {r.name}: " + "; ".join(losses) + ".")
+    def ahead(r, metric):
+        ours = getattr(r.m(OURS), metric)
+        return all(ours < getattr(r.m(stem), metric) for stem, _ in METHODS if stem != OURS)
+
+    def best_other(r, metric):
+        return min((r.m(stem) for stem, _ in METHODS if stem != OURS),
+                   key=lambda m: getattr(m, metric)).name
+
+    for metric, what in (("relight", "the mean relighting error"),
+                         ("rel", "the average per-response error")):
+        n = sum(ahead(r, metric) for r in runs)
+        behind = [best_other(r, metric) for r in runs if not ahead(r, metric)]
+        lines.append(f"- On {what} knmf is ahead of every other method in {n} of {len(runs)} runs"
+                     + (" (the best where it is not: "
+                        + ", ".join(f"{m} {behind.count(m)}x" for m in sorted(set(behind))) + ")"
+                        if behind else "") + ".")
     lines += [
         "",
         "| run | knmf rel. error | best other (method) | knmf relight | best other (method) | "
@@ -343,7 +359,7 @@ def plot(curve, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), dpi=110)
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4), dpi=110)
     for stem, label in METHODS:
         pts = sorted((1 / r.m(stem).ratio, r.m(stem).rel, r.m(stem).relight) for r in curve)
         style = dict(marker="o", linewidth=2.4 if stem == OURS else 1.3)
@@ -352,7 +368,8 @@ def plot(curve, path):
     from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
     xs = [1 / r.m(stem).ratio for r in curve for stem, _ in METHODS]
-    ticks = [t for t in (10, 20, 35, 50, 100, 200, 300, 500, 1000) if min(xs) / 1.3 <= t <= max(xs) * 1.3]
+    ticks = [t for t in (10, 20, 35, 50, 75, 100, 150, 250, 500, 1000)
+             if min(xs) / 1.1 <= t <= max(xs) * 1.1]
     for ax, title in zip(axes, ("average relative error per response", "mean relighting error")):
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -362,11 +379,12 @@ def plot(curve, path):
         ax.set_xlabel("storage: factored / original bytes")
         ax.set_title(title)
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend()
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(METHODS), frameon=False)
     fig.suptitle(f"{curve[0].material}: error against compression "
                  f"(rig-sim truth, {'x'.join(str(v) for v in curve[0].nmf['grid'])} points, "
                  f"K = {curve[0].nmf['kernel_size']})")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     tmp = path.with_name(path.name + ".tmp.png")
     fig.savefig(tmp, metadata={"Software": None})
     tmp.replace(path)
