@@ -163,9 +163,9 @@ class Run:
                 continue
             o = self.m(stem)
             if o.rel <= ours.rel:
-                losses.append(f"{label}'s per-response error {o.rel:.4f} <= {ours.rel:.4f}")
+                losses.append(f"{label}'s per-response error {o.rel:.3g} <= {ours.rel:.3g}")
             if o.relight <= ours.relight:
-                losses.append(f"{label}'s relighting error {o.relight:.5f} <= {ours.relight:.5f}")
+                losses.append(f"{label}'s relighting error {o.relight:.3g} <= {ours.relight:.3g}")
         if ours.negative > 0:
             losses.append(f"negative Rd in {ours.negative:.2g} of the entries")
         return losses
@@ -238,7 +238,7 @@ def quality(runs):
             out.append(
                 f"| {r.name} | {name} | {m.size} | {m.bytes:,} | {e['ratio_text']} | "
                 f"{100 * r.storage_gap(stem):+.1f}% | {errors_text(e['relative_error'])} | "
-                f"{e['relative_error_squared']['avg']:.3g} | {m.relight:.5f} | {psnr_text(e)} | "
+                f"{e['relative_error_squared']['avg']:.3g} | {m.relight:.3g} | {psnr_text(e)} | "
                 f"{m.negative:.2g} | {m.iterations} |"
             )
     return out + [""]
@@ -309,8 +309,8 @@ def verdict(runs):
         behind = [what for what, lost in (("per response", br.rel <= k.rel),
                                           ("relit", bl.relight <= k.relight)) if lost]
         standing = "ahead on both" if not behind else "behind " + " and ".join(behind)
-        lines.append(f"| {r.name} | {k.rel:.4f} | {br.rel:.4f} ({br.name}) | {k.relight:.5f} | "
-                     f"{bl.relight:.5f} ({bl.name}) | {100 * r.storage_gap(OURS):+.1f}% | "
+        lines.append(f"| {r.name} | {k.rel:.3g} | {br.rel:.3g} ({br.name}) | {k.relight:.3g} | "
+                     f"{bl.relight:.3g} ({bl.name}) | {100 * r.storage_gap(OURS):+.1f}% | "
                      f"{standing} |")
     lines.append("")
     gaps = ", ".join(f"{r.name} {100 * r.storage_gap(OURS):+.1f}%" for r in runs
