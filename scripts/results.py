@@ -192,7 +192,7 @@ def settings(runs, args):
         "sets the run's storage; every other method takes the most terms (or rank) that fit in it.",
         f"- knmf (ours, docs/knmf.md): `--match nmf.h5`, the same clusters, {args.knmf_iterations} "
         "iterations at most after its 50-iteration nmf start, defaults otherwise (alpha 0.6, "
-        "responses balanced).",
+        "responses balanced); the `fit` column says whether it converged within that budget.",
         f"- svd-ga (Kurt et al.): `--match nmf.h5`, transform ID3 searched by pagmo's sga with "
         f"{svdga}; K (N + 1 + K^2) float32 per channel.",
         "- tsvd: `tsvd --match nmf.h5`, per channel the best rank-r approximation of the "
@@ -399,7 +399,11 @@ def curve_section(curve, plot_path, doc_path):
         "",
         f"{curve[0].material} at {len(curve)} storage levels (nmf T = "
         + ", ".join(str(r.terms) for r in curve)
-        + "), every method at or below nmf's bytes at each level and drawn at its own ratio.",
+        + "), every method at or below nmf's bytes at each level and drawn at its own ratio."
+        + (f" The densest level is 1/{round(1 / max(r.m('nmf').ratio for r in curve))}: a level "
+           "nearer 1/20 (nmf T = 32 gives 1/24 on the paper-size marble) is added with "
+           "RESULTS_CURVE, at the cost of knmf's time at that many terms."
+           if max(r.m("nmf").ratio for r in curve) < 1 / 30 else ""),
         "",
         f"![error against compression]({rel})",
         "",
