@@ -31,9 +31,8 @@ PAPER_TABLE = [
     ("Densely veined marble", "", "213 x 211", 29, 8, 10, "433 MB", "9.9 MB", "1/44", (0.003, 0.096, 0.163)),
     ("Slightly veined marble", "", "207 x 207", 29, 20, 1, "413 MB", "21.0 MB", "1/19", (0.001, 0.005, 0.024)),
 ]
-# The range of the average relative error over their samples, and their weakest compression.
+# The range of the average relative error over their samples.
 PAPER_AVG_RANGE = (0.005, 0.096)
-TARGET_RATIO = 1 / 35
 # Kurt et al., Table 2, as printed: resolution, kernel, original size, K, factored size, ratio,
 # RMSE; the catalogue material that stands for the sample, where there is one.
 KURT_TABLE = [
@@ -65,10 +64,6 @@ def timing(path):
     if not p.exists():
         return 0.0
     return float(load(p).get("timing", {}).get("seconds", 0.0))
-
-
-def ratio_text(r):
-    return f"1/{round(1 / r)}" if r < 1 else f"{r:.2f}"
 
 
 def errors_text(e):
@@ -131,7 +126,6 @@ class Run:
         self.terms, self.clusters = int(m.group(2)), int(m.group(3))
         d = folder / name
         self.methods = {stem: Method(d, stem, label) for stem, label in METHODS}
-        self.nmf, self.tsvd = self.methods["nmf"].eval, self.methods["tsvd"].eval
         self.seconds = {
             "truth": timing(folder / f"truth-{self.material}.h5.json"),
             "cluster": timing(d / "clusters.h5.json"),
@@ -139,10 +133,6 @@ class Run:
 
     def m(self, stem):
         return self.methods[stem]
-
-    @property
-    def rank(self):
-        return self.m("tsvd").size
 
     @property
     def gain(self):
@@ -176,7 +166,7 @@ def psnr_text(e):
 
 
 def settings(runs, args):
-    e = runs[0].nmf
+    e = runs[0].m("nmf").eval
     grid = "x".join(str(v) for v in e["grid"])
     svdga = args.svdga.strip() or "the defaults"
     return [
@@ -245,7 +235,7 @@ def quality(runs):
 
 
 def relighting(runs):
-    names = [p["name"] for p in runs[0].nmf["relighting"]["projections"]]
+    names = [p["name"] for p in runs[0].m("nmf").eval["relighting"]["projections"]]
     out = [
         "## Relighting, per projection",
         "",
@@ -344,15 +334,6 @@ def verdict(runs):
     return lines + [""]
 
 
-def curve_rows(curve):
-    rows = []
-    for r in curve:
-        for stem, label in METHODS:
-            m = r.m(stem)
-            rows.append((label, 1 / m.ratio, m.rel, m.relight))
-    return rows
-
-
 def plot(curve, path):
     import matplotlib
 
@@ -382,8 +363,8 @@ def plot(curve, path):
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=len(METHODS), frameon=False)
     fig.suptitle(f"{curve[0].material}: error against compression "
-                 f"(rig-sim truth, {'x'.join(str(v) for v in curve[0].nmf['grid'])} points, "
-                 f"K = {curve[0].nmf['kernel_size']})")
+                 f"(rig-sim truth, {'x'.join(str(v) for v in curve[0].m('nmf').eval['grid'])} points, "
+                 f"K = {curve[0].m('nmf').eval['kernel_size']})")
     fig.tight_layout(rect=(0, 0.07, 1, 1))
     tmp = path.with_name(path.name + ".tmp.png")
     fig.savefig(tmp, metadata={"Software": None})
