@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
       tl::responses::ExtractOptions opt;
       opt.kernel_size = so.kernel_size;
       opt.invert = method == "invert";
-      opt.psf = camera::Psf{std::stod(get("model_psf", std::to_string(s.rig.camera.psf_sigma_px))), 0, 0, 0};
+      opt.psf = tl::camera::Psf{std::stod(get("model_psf", std::to_string(s.rig.camera.psf_sigma_px))), 0, 0, 0};
       opt.tikhonov = std::stod(tikhonov);
       opt.margin = std::stoi(get("margin", "2"));
       if (get("cfa", "1") == "1") opt.cfa = s.rig.camera.cfa;

@@ -5,6 +5,9 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace tl::factor::cd {
 namespace {
@@ -60,12 +63,20 @@ __attribute__((target("avx2,fma"))) void gram_avx2(const float* const* rows, con
       if (k / 8 < a / 8) A[std::size_t(a) * T + k] = A[std::size_t(k) * T + a];
 }
 
+bool has_avx2() {
+  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+}
+
 }  // namespace
 
 GramFn gram_kernel(bool portable) {
-  if (!portable && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
-    return gram_avx2;
-  return gram_generic;
+  return !portable && has_avx2() ? gram_avx2 : gram_generic;
+}
+
+std::vector<std::pair<std::string, GramFn>> gram_kernels() {
+  std::vector<std::pair<std::string, GramFn>> all = {{"portable", gram_generic}};
+  if (has_avx2()) all.emplace_back("avx2", gram_avx2);
+  return all;
 }
 
 void nnls(const float* A, const float* b, float* x, int T) {

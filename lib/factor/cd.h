@@ -3,6 +3,10 @@
 // nmf (--scheme cd) and knmf: a weighted Gram matrix of short vectors and a non-negative
 // quadratic solve by exact coordinate sweeps.
 
+#include <string>
+#include <utility>
+#include <vector>
+
 namespace tl::factor::cd {
 
 // Sweeps of nnls() per solve and the least value it leaves in an entry. With exact zeros, a
@@ -20,8 +24,12 @@ inline constexpr float kFloor = 1e-12f;
 // per nmf iteration with ssyrk, 11 ms with this).
 using GramFn = void (*)(const float* const* rows, const float* w, int m, int T, float* A);
 // The AVX2 kernel where the CPU has it (an 8 x 8 block of A in registers at a time), unless
-// `portable`; both agree to rounding.
+// `portable`; both agree to rounding. (An AVX-512 kernel with 16 x 16 blocks was no faster on
+// the project's machine, whose cores have one 512-bit FMA unit: bench_knmf measured it at 0.5x
+// to 1.1x of this one, worst at small T, where most of a 16-lane register is padding.)
 GramFn gram_kernel(bool portable);
+// Every kernel this CPU can run, by name ("portable", "avx2"): for tests and benches.
+std::vector<std::pair<std::string, GramFn>> gram_kernels();
 
 // min x^T A x - 2 b^T x over x >= kFloor, from x (A: T x T, PSD), by kSweeps cyclic sweeps of
 // exact coordinate minimisation: each step lowers the objective or leaves it, so a

@@ -14,6 +14,15 @@
 namespace tl::factor {
 namespace {
 
+// The loops of the solves and of the error are built for AVX2 as well as the baseline, and the
+// CPU's best is chosen at load time (GCC's function multiversioning): the library is not built
+// for one CPU (-march=native is an option, TL_NATIVE).
+#if defined(__x86_64__) && !defined(TL_NO_CLONES)
+#define KNMF_CLONES __attribute__((target_clones("arch=haswell", "default")))
+#else
+#define KNMF_CLONES
+#endif
+
 // The state of one fit: the responses in planar form, the kernels, and the factors, all per
 // channel. H is held transposed (exit point major) so that a point's terms are contiguous.
 class Engine {
@@ -41,6 +50,24 @@ class Engine {
                 row[(std::size_t(x) * KK_ + j) * 3 + c];
       report(progress, double(y + 1) / Hh_, "loading responses");
     }
+    // The same values in the orders solve_h and solve_v read them, so that every solve reads
+    // its responses in sequence: gathered from data_, entry (o - d, d) of an exit point o and
+    // entry (i, d) of an offset d are 6 KB (K = 39) apart, each on its own page, and the
+    // solves wait on memory rather than compute (13.4 s per iteration on the paper-size marble
+    // at T = 15).
+    by_exit_.assign(data_.size(), 0.0f);
+    by_offset_.resize(data_.size());
+    for (int c = 0; c < 3; ++c)
+      for (std::size_t i = 0; i < N_; ++i) {
+        const int x = int(i % W_), y = int(i / W_);
+        const float* R = data_.data() + (c * N_ + i) * KK_;
+        for (std::size_t d = 0; d < KK_; ++d) {
+          by_offset_[(c * KK_ + d) * N_ + i] = R[d];
+          const int ox = x + int(d % K_) - rad_, oy = y + int(d / K_) - rad_;
+          if (ox >= 0 && ox < W_ && oy >= 0 && oy < Hh_)
+            by_exit_[(c * N_ + std::size_t(oy) * W_ + ox) * KK_ + d] = R[d];
+        }
+      }
     g_ = planar_kernels(k, KK_);
     const std::vector<std::uint8_t> valid = r.valid();
     use_.resize(N_);
@@ -100,8 +127,8 @@ class Engine {
     solve_v(c);
   }
 
-  // E of channel c, and (added over the channels) each point's squared error and norm.
-  double measure(int c) {
+  // E of channel c; adds each point's squared error and norm to err2() and ref2().
+  KNMF_CLONES double measure(int c) {
     const std::size_t nt = N_ * T_;
     std::vector<double> e(N_, 0.0);
 #pragma omp parallel
@@ -125,6 +152,7 @@ class Engine {
             const float* h = Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_;
             const float* v = V_.data() + (c * KK_ + d) * T_;
             float q = 0;
+#pragma omp simd reduction(+ : q)
             for (int t = 0; t < T_; ++t) q += f[t] * h[t] * v[t];
             q *= g[d];
             const double diff = double(R[d]) - q;
@@ -141,6 +169,32 @@ class Engine {
     double E = 0;
     for (double v : e) E += v;
     return E;
+  }
+
+  // The factors of one channel, to extrapolate from or to go back to.
+  struct Factors {
+    std::vector<float> F, H, V;
+  };
+  void save(int c, Factors& x) const {
+    const std::size_t nt = N_ * T_, vt = KK_ * T_;
+    x.F.assign(F_.begin() + c * nt, F_.begin() + (c + 1) * nt);
+    x.H.assign(Ht_.begin() + c * nt, Ht_.begin() + (c + 1) * nt);
+    x.V.assign(V_.begin() + c * vt, V_.begin() + (c + 1) * vt);
+  }
+  void restore(int c, const Factors& x) {
+    std::ranges::copy(x.F, F_.begin() + c * N_ * T_);
+    std::ranges::copy(x.H, Ht_.begin() + c * N_ * T_);
+    std::ranges::copy(x.V, V_.begin() + c * KK_ * T_);
+  }
+  // Channel c's factors X := X + beta (X - prev), every entry at least cd::kFloor.
+  void extrapolate(int c, const Factors& prev, float beta) {
+    const auto step = [beta](float* x, const std::vector<float>& p) {
+      for (std::size_t j = 0; j < p.size(); ++j)
+        x[j] = std::max(cd::kFloor, x[j] + beta * (x[j] - p[j]));
+    };
+    step(F_.data() + c * N_ * T_, prev.F);
+    step(Ht_.data() + c * N_ * T_, prev.H);
+    step(V_.data() + c * KK_ * T_, prev.V);
   }
 
   void clear_stats() {
@@ -186,12 +240,11 @@ class Engine {
   const float* weights(const std::vector<float>& w, int c, std::size_t p) const {
     return w.data() + (std::size_t(labels_[p]) * 3 + c) * KK_;
   }
-  // Adds entry d of point i (u = a .* b) to the problem in s.
+  // Adds entry d of point i (u = a .* b, response value rv) to the problem in s.
   void add_entry(Scratch& s, int& m, int c, std::size_t i, std::size_t d, const float* a,
-                 const float* b) const {
+                 const float* b, float rv) const {
     const float pw = point_w_[i];
-    add(s, m, a, b, weights(gram_w_, c, i)[d] * pw,
-        weights(rhs_w_, c, i)[d] * pw * data_[(c * N_ + i) * KK_ + d]);
+    add(s, m, a, b, weights(gram_w_, c, i)[d] * pw, weights(rhs_w_, c, i)[d] * pw * rv);
   }
 
   // Solves x (T floats) from the m entries gathered in s: A = sum w u u^T, b as gathered.
@@ -213,7 +266,7 @@ class Engine {
   }
 
   // Row i of F: entries o in i's window, u = H_o .* V_d.
-  void solve_f(int c) {
+  KNMF_CLONES void solve_f(int c) {
     const std::size_t nt = N_ * T_;
 #pragma omp parallel
     {
@@ -223,6 +276,7 @@ class Engine {
       for (std::ptrdiff_t i = 0; i < std::ptrdiff_t(N_); ++i) {
         if (!use_[i]) continue;
         const int x = int(i % W_), y = int(i / W_);
+        const float* R = data_.data() + (c * N_ + std::size_t(i)) * KK_;
         std::fill(s.b.begin(), s.b.end(), 0.0f);
         int m = 0;
         for (int dy = -rad_; dy <= rad_; ++dy) {
@@ -231,7 +285,7 @@ class Engine {
             if (x + dx < 0 || x + dx >= W_) continue;
             const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
             add_entry(s, m, c, i, d, Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_,
-                      V_.data() + (c * KK_ + d) * T_);
+                      V_.data() + (c * KK_ + d) * T_, R[d]);
           }
         }
         solve(s, m, F_.data() + c * nt + std::size_t(i) * T_);
@@ -240,7 +294,7 @@ class Engine {
   }
 
   // Column o of H: entries i whose window holds o (d = o - i), u = F_i .* V_d.
-  void solve_h(int c) {
+  KNMF_CLONES void solve_h(int c) {
     const std::size_t nt = N_ * T_;
 #pragma omp parallel
     {
@@ -249,6 +303,7 @@ class Engine {
 #pragma omp for schedule(static)
       for (std::ptrdiff_t o = 0; o < std::ptrdiff_t(N_); ++o) {
         const int ox = int(o % W_), oy = int(o / W_);
+        const float* R = by_exit_.data() + (c * N_ + std::size_t(o)) * KK_;
         std::fill(s.b.begin(), s.b.end(), 0.0f);
         int m = 0;
         for (int dy = -rad_; dy <= rad_; ++dy) {
@@ -260,7 +315,8 @@ class Engine {
             const std::size_t i = std::size_t(iy) * W_ + ix;
             if (!use_[i]) continue;
             const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
-            add_entry(s, m, c, i, d, F_.data() + c * nt + i * T_, V_.data() + (c * KK_ + d) * T_);
+            add_entry(s, m, c, i, d, F_.data() + c * nt + i * T_, V_.data() + (c * KK_ + d) * T_,
+                      R[d]);
           }
         }
         solve(s, m, Ht_.data() + c * nt + std::size_t(o) * T_);
@@ -269,7 +325,7 @@ class Engine {
   }
 
   // V at offset d: entries i with i + d inside the grid, u = F_i .* H_{i+d}.
-  void solve_v(int c) {
+  KNMF_CLONES void solve_v(int c) {
     const std::size_t nt = N_ * T_;
 #pragma omp parallel
     {
@@ -278,6 +334,7 @@ class Engine {
 #pragma omp for schedule(static)
       for (std::ptrdiff_t d = 0; d < std::ptrdiff_t(KK_); ++d) {
         const int dx = int(d % K_) - rad_, dy = int(d / K_) - rad_;
+        const float* R = by_offset_.data() + (c * KK_ + std::size_t(d)) * N_;
         std::fill(s.b.begin(), s.b.end(), 0.0f);
         int m = 0;
         for (int y = std::max(0, -dy); y < std::min(Hh_, Hh_ - dy); ++y)
@@ -285,7 +342,7 @@ class Engine {
             const std::size_t i = std::size_t(y) * W_ + x;
             if (!use_[i]) continue;
             add_entry(s, m, c, i, d, F_.data() + c * nt + i * T_,
-                      Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_);
+                      Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_, R[i]);
           }
         solve(s, m, V_.data() + (c * KK_ + d) * T_);
       }
@@ -297,7 +354,9 @@ class Engine {
   std::size_t N_, KK_;
   const std::vector<std::int32_t>& labels_;
   cd::GramFn gram_;
-  std::vector<float> data_;                    // [rgb][N][K*K]
+  std::vector<float> data_;                    // [rgb][N][K*K]: R(i, d)
+  std::vector<float> by_exit_;                 // [rgb][N][K*K]: R(o - d, d), 0 outside
+  std::vector<float> by_offset_;               // [rgb][K*K][N]: R(i, d)
   std::vector<float> g_;                       // [C][rgb][K*K]
   std::vector<float> gram_w_, rhs_w_, err_w_;  // G^(2-alpha), G^(1-alpha), G^-alpha: as g_
   std::vector<float> point_w_;                 // 1 / ||R_i||^2, or 1
@@ -343,7 +402,7 @@ int knmf_terms_for_bytes(const responses::Info& info, int clusters, std::size_t 
 
 std::size_t knmf_memory_needed(const responses::Info& info, int terms, int threads) {
   const std::size_t n = std::size_t(info.width) * info.height, kk = info.window(), f = 4;
-  std::size_t bytes = 3 * n * kk * f;                   // the responses, planar
+  std::size_t bytes = 3 * 3 * n * kk * f;               // the responses, in three orders
   bytes += 3 * 2 * n * terms * f + 3 * kk * terms * f;  // F, H, V
   bytes += n * (2 * sizeof(double) + 1) + n * sizeof(double);
   bytes += std::size_t(std::max(1, threads)) * std::max(kk, n) * (terms + 2) * f;
@@ -378,17 +437,47 @@ KnmfResult factor_knmf(const responses::Reader& r, const NmfKernels& k, const Kn
   m = std::move(begin.model);
   Engine e(r, k, m, opt, scaled(progress, 0.3, 0.35));
   NmfSummary& s = res.summary;
-  e.clear_stats();
   for (int c = 0; c < 3; ++c) s.initial_error[c] = e.measure(c);  // nmf's E when alpha = 1
   s.final_error = s.initial_error;
+  // Extrapolation as Ang and Gillis (2019, "Accelerating nonnegative matrix factorization
+  // algorithms using extrapolation", Neural Computation 31): after a sweep from X0 to X1, try
+  // Y = X1 + beta (X1 - X0) and keep it when its error is below X0's (which X1's is too: a sweep
+  // never raises it), else go back to X1. beta grows (x kGrow) while that works, up to a
+  // ceiling that grows more slowly (x kGrowMost, at most 1); a failed try makes the ceiling that
+  // beta and divides beta by kShrink. E never increases. An iteration evaluates the error once
+  // when the try is kept, twice when not (N K^2 T each; a sweep costs 3 N K^2 T^2).
+  constexpr float kGrow = 1.1f, kGrowMost = 1.05f, kShrink = 1.5f;
+  struct Step {
+    float beta = 0.5f, most = 1.0f;
+  };
+  std::array<Step, 3> step;
+  Engine::Factors before, after;
   double iteration_seconds = 0;
   for (int it = 1; it <= opt.iterations; ++it) {
     const auto t0 = Clock::now();
     std::array<double, 3> E{};
-    e.clear_stats();
     for (int c = 0; c < 3; ++c) {
+      if (!opt.extrapolate) {
+        e.sweep(c);
+        E[c] = e.measure(c);
+        continue;
+      }
+      Step& x = step[c];
+      e.save(c, before);
       e.sweep(c);
-      E[c] = e.measure(c);
+      e.save(c, after);
+      e.extrapolate(c, before, x.beta);
+      if (const double tried = e.measure(c); tried < s.final_error[c]) {
+        E[c] = tried;
+        ++res.extrapolated;
+        x.most = std::min(1.0f, x.most * kGrowMost);
+        x.beta = std::min(x.most, x.beta * kGrow);
+      } else {
+        e.restore(c, after);
+        E[c] = e.measure(c);
+        x.most = x.beta;
+        x.beta /= kShrink;
+      }
     }
     iteration_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
     m.error_history.push_back(E);
@@ -405,6 +494,8 @@ KnmfResult factor_knmf(const responses::Reader& r, const NmfKernels& k, const Kn
     report(progress, 0.35 + 0.65 * double(it) / opt.iterations, msg);
     if (settled) break;
   }
+  e.clear_stats();  // the per-point figures of the final factors
+  for (int c = 0; c < 3; ++c) e.measure(c);
   summarise_responses(info, e.used(), e.err2(), e.ref2(), s);
   e.store(m);
   s.memory_planned = need;

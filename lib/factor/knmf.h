@@ -13,9 +13,11 @@
 // Fitting: nmf's own fit (coordinate descent, NmfOptions) with V = 1 as the start, then block
 // coordinate descent over F, H and V in turn on the weighted error of KnmfOptions: with two of
 // them fixed, it separates into one non-negative T x T quadratic per point (F), exit point (H)
-// or offset (V), solved by cd::nnls from its current value, so it never increases. With
-// Peers' weights (alpha = 1, not normalised) it starts at nmf's final error.
-// The responses are held in memory (planar, one copy); there is no streamed mode yet.
+// or offset (V), solved by cd::nnls from its current value, so it never increases. After each
+// sweep an extrapolated step along it is kept when it lowers the error (KnmfOptions::
+// extrapolate). With Peers' weights (alpha = 1, not normalised) it starts at nmf's final error.
+// The responses are held in memory, in three orders (by entry point, by exit point, by offset:
+// each solve reads its own in sequence); there is no streamed mode yet.
 
 #include <cstdint>
 #include <string>
@@ -41,6 +43,9 @@ struct KnmfOptions {
   // is ahead of nmf and of the truncated SVD on both there.
   double alpha = 0.6;
   bool normalise = true;
+  // After each sweep, try a step further along it and keep it when it lowers E (Ang and Gillis
+  // 2019; knmf.cpp). False: plain block coordinate descent.
+  bool extrapolate = true;
 
   // False with a message for T < 1, iterations or start_iterations < 1, a bad tolerance.
   bool IsValid(std::string* error) const;
@@ -50,6 +55,7 @@ struct KnmfResult {
   NmfModelData model;  // with V: model-knmf/1; error_history = the start's, then knmf's
   NmfSummary start;    // nmf's figures at the start (V = 1)
   NmfSummary summary;  // the final figures (iterations: knmf's own)
+  int extrapolated = 0;  // extrapolation steps kept, over the channels
 };
 
 // Factors the responses of `r`.

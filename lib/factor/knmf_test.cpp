@@ -132,6 +132,40 @@ TEST_F(KnmfTest, StartsAtNmfAndNeverRaisesTheError) {
           << i << " " << c;
 }
 
+// The extrapolated steps are kept often and buy sweeps: the error plain block coordinate
+// descent reaches in 60 sweeps comes in at most 45 with them, and neither ever rises.
+TEST_F(KnmfTest, ExtrapolationReachesPlainDescentsErrorInFewerSweeps) {
+  const ThreeWay d;
+  const responses::Reader r(write(d, 0.3f));
+  KnmfOptions opt;
+  opt.terms = 2;
+  opt.iterations = 60;
+  opt.start_iterations = 10;
+  opt.tolerance = 0;
+  opt.extrapolate = false;
+  const KnmfResult plain = factor_knmf(r, d.kernels(), opt);
+  opt.extrapolate = true;
+  const KnmfResult fast = factor_knmf(r, d.kernels(), opt);
+  EXPECT_EQ(plain.extrapolated, 0);
+  EXPECT_GT(fast.extrapolated, 60);  // of 180 tries (60 sweeps x 3 channels)
+  const auto total = [](const std::array<double, 3>& e) { return e[0] + e[1] + e[2]; };
+  const double target = total(plain.summary.final_error);
+  const auto& h = fast.model.error_history;
+  std::size_t reached = h.size();
+  for (std::size_t i = 10; i < h.size(); ++i)
+    if (total(h[i]) <= target) {
+      reached = i - 10 + 1;
+      break;
+    }
+  EXPECT_LE(reached, 45u) << "plain: " << target << ", extrapolated: " << total(h.back());
+  for (const KnmfResult* res : {&plain, &fast})
+    for (std::size_t i = 11; i < res->model.error_history.size(); ++i)
+      for (int c = 0; c < 3; ++c)
+        EXPECT_LE(res->model.error_history[i][c], res->model.error_history[i - 1][c]) << i;
+  std::printf("extrapolated knmf reaches plain's 60-sweep error in %zu sweeps (%d of 180 kept)\n",
+              reached, fast.extrapolated);
+}
+
 TEST_F(KnmfTest, FitsDataOfItsFormThatNmfCannot) {
   const ThreeWay d;
   const responses::Reader r(write(d));

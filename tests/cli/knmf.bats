@@ -58,6 +58,7 @@ assert m["schema"] == "model-knmf/1" and m["terms"] == 7, m
 assert s["factored_bytes"] == ((2 * 1024 * 7 + 7 * 225) * 3 + 225 * 3) * 4, s
 assert s["factored_bytes"] <= n["stats"]["factored_bytes"] < s["factored_bytes"] * 1.03, (s, n)
 assert m["alpha"] == 0.6 and m["balance"] == "responses", m
+assert m["extrapolation"] is True and s["extrapolated_steps"] > 0, (m, s)
 assert all(f <= i * (1 + 1e-5) for f, i in zip(s["final_error"], s["initial_error"])), s
 assert s["start"]["iterations"] == 20, s
 assert [i["path"] for i in m["inputs"]] == ["t.h5", "n.h5"], m["inputs"]
@@ -83,6 +84,24 @@ d = json.load(open("tex/material.json"))
 roles = [t["role"] for t in d["textures"]]
 assert d["method"] == "knmf" and roles.count("V") == 7 and roles.count("F") == 7, roles
 assert "V_t(xo - xi)" in d["rd"]["formula"], d["rd"]
+PY
+}
+
+@test "--no-extrapolation: plain descent, a higher error after as many sweeps" {
+  rig-sim truth "$materials/marble.json" -o t.h5 -q
+  run knmf t.h5 --terms 4 "${fast[@]}" -o a.h5
+  assert_success
+  run knmf t.h5 --terms 4 "${fast[@]}" --no-extrapolation -o b.h5
+  assert_success
+  validate b.h5.json
+  /usr/bin/python3 - <<'PY'
+import json
+a = json.load(open("a.h5.json"))
+b = json.load(open("b.h5.json"))
+assert a["extrapolation"] is True and b["extrapolation"] is False, (a, b)
+assert b["stats"]["extrapolated_steps"] == 0 and a["stats"]["extrapolated_steps"] > 0
+assert a["stats"]["start"] == b["stats"]["start"]  # the same start
+assert sum(a["stats"]["final_error"]) < sum(b["stats"]["final_error"]), (a["stats"], b["stats"])
 PY
 }
 

@@ -54,6 +54,10 @@ int main(int argc, char** argv) {
   tool.option("--alpha", opt.alpha,
               "The error's weight G^-alpha per entry: 1 is Peers' (tails count as much as the "
               "peak relative to the kernel), 0 the plain squared error");
+  bool plain = false;
+  tool.flag("--no-extrapolation", plain,
+            "Plain block coordinate descent: no extrapolated step after each sweep (it is kept "
+            "only when it lowers the error, and converges in fewer sweeps; docs/knmf.md)");
   std::string balance = "responses";
   tool.option("--balance", balance,
               "'responses': each point's error is divided by its response's squared norm, so "
@@ -75,6 +79,7 @@ int main(int argc, char** argv) {
     if (balance != "responses" && balance != "none")
       throw UsageError("--balance must be 'responses' or 'none', got " + quote(balance));
     opt.normalise = balance == "responses";
+    opt.extrapolate = !plain;
     if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
     opt.seed = tool.standard().seed;
     opt.memory_budget = kernels.memory_budget();
@@ -108,6 +113,8 @@ int main(int argc, char** argv) {
     if (!match_path.empty()) m.stats()["matched_bytes"] = matched;
     m["alpha"] = opt.alpha;
     m["balance"] = balance;
+    m["extrapolation"] = opt.extrapolate;
+    m.stats()["extrapolated_steps"] = res.extrapolated;
     m.stats()["start"] = {{"iterations", res.start.iterations},
                           {"final_error", res.start.final_error},
                           {"relative_error_avg", res.start.relative_error_avg}};
