@@ -16,6 +16,7 @@ import math
 import os
 import pathlib
 import re
+import statistics
 import sys
 
 # Peers et al. 2006, Table 1, as printed (kernel size K, terms T, clusters C, original and
@@ -181,8 +182,10 @@ def settings(runs, args):
         "C > 1 takes the clusters and kernels of `cluster --clusters C` (defaults). Its model "
         "sets the run's storage; every other method takes the most terms (or rank) that fit in it.",
         f"- knmf (ours, docs/knmf.md): `--match nmf.h5`, the same clusters, {args.knmf_iterations} "
-        "iterations at most after its 50-iteration nmf start, defaults otherwise (alpha 0.6, "
-        "responses balanced); the `fit` column says whether it converged within that budget.",
+        "sweeps at most (block coordinate descent with extrapolation) after its 50-iteration nmf "
+        "start, defaults otherwise (alpha 0.6, responses balanced); the `fit` column says whether "
+        "it met the tolerance within that budget, and docs/knmf.md how far the metrics still "
+        "move after it.",
         f"- svd-ga (Kurt et al.): `--match nmf.h5`, transform ID3 searched by pagmo's sga with "
         f"{svdga}; K (N + 1 + K^2) float32 per channel.",
         "- tsvd: `tsvd --match nmf.h5`, per channel the best rank-r approximation of the "
@@ -440,13 +443,25 @@ def kurt_table():
     return out + [""]
 
 
+def load_text(runs):
+    """The machine's load over the fits, from their manifests (tools record the 1-minute load
+    average when they start and end), else the load when this is written."""
+    loads = [v for r in runs for stem, _ in METHODS
+             for k, v in r.m(stem).manifest.get("timing", {}).items()
+             if k in ("load_average_start", "load_average_end")]
+    if loads:
+        return (f"the 1-minute load average recorded by the fits' manifests: {min(loads):.1f} to "
+                f"{max(loads):.1f}, median {statistics.median(loads):.1f}")
+    return f"the load average when this was written: {', '.join(f'{v:.1f}' for v in os.getloadavg())}"
+
+
 def time_table(runs):
     out = [
         "## Time on this machine",
         "",
-        "Seconds per step from the manifests' `timing` (wall clock, two cores; the load average "
-        f"when this was written: {', '.join(f'{v:.1f}' for v in os.getloadavg())}). The truth of "
-        "a material is computed once and shared by its runs; knmf's time includes its nmf start.",
+        f"Seconds per step from the manifests' `timing` (wall clock, two cores; {load_text(runs)})."
+        " The truth of a material is computed once and shared by its runs; knmf's time includes "
+        "its nmf start.",
         "",
         "| run | truth | cluster | " + " | ".join(label for _, label in METHODS)
         + " | sss-eval (all) |",

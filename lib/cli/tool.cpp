@@ -3,6 +3,7 @@
 #include <omp.h>
 #include <unistd.h>
 
+#include <cstdlib>
 #include <iostream>
 #include <opencv2/core/utility.hpp>
 #include <sstream>
@@ -169,8 +170,18 @@ io::Json Tool::params() const {
   return p;
 }
 
+namespace {
+double load_average() {
+  double load[1] = {0};
+  return getloadavg(load, 1) == 1 ? load[0] : 0.0;
+}
+}  // namespace
+
 io::Manifest Tool::manifest(const std::string& schema) const {
-  return io::Manifest(schema, name_, command_, params());
+  io::Manifest m(schema, name_, command_, params());
+  m.timing()["load_average_start"] = load_at_start_;
+  m.timing()["load_average_end"] = load_average();
+  return m;
 }
 
 Progress Tool::progress() {
@@ -187,6 +198,7 @@ void Tool::note(const std::string& message) const {
 
 int Tool::run(int argc, char** argv, const std::function<void()>& body) {
   command_.assign(argv, argv + argc);
+  load_at_start_ = load_average();
   // The program's name, not where it was run from, so manifests do not depend on the path.
   if (!command_.empty()) command_[0] = name_;
   auto fail = [this](const std::string& message, int code) {

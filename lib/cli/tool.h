@@ -68,7 +68,9 @@ class Tool {
   // After parsing: argv as given, and all options with their values.
   const std::vector<std::string>& command() const { return command_; }
   io::Json params() const;
-  // A manifest with schema, tool, version, command and params filled in.
+  // A manifest with schema, tool, version, command and params filled in, and in its timing the
+  // machine's load (1-minute average) when the tool started and now: a time is read with the
+  // load it was measured under (timing is not compared when deciding a manifest unchanged).
   io::Manifest manifest(const std::string& schema) const;
   // The reporter the flags ask for: a bar on a terminal or with --progress, else none.
   Progress progress();
@@ -81,6 +83,7 @@ class Tool {
   Standard std_;
   CLI::Option* output_ = nullptr;
   std::vector<std::string> command_;
+  double load_at_start_ = 0;
   std::vector<std::pair<std::string, std::function<io::Json()>>> recorders_;
   std::unique_ptr<ProgressBar> bar_;
 

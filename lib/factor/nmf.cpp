@@ -913,11 +913,11 @@ void describe_nmf_fit(io::Manifest& m, const NmfModelData& model, const NmfKerne
   // with identical results keeps the manifest (restat).
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
-  m.timing() = {{"seconds", seconds},
+  m.timing().update({{"seconds", seconds},
                 {"seconds_per_iteration", s.seconds_per_iteration},
                 {"cpu_seconds_per_iteration", s.cpu_seconds_per_iteration},
                 {"peak_memory_mb", double(ru.ru_maxrss) * 1024.0 / 1e6},  // KiB on Linux
-                {"planned_memory_mb", double(s.memory_planned) / 1e6}};
+                {"planned_memory_mb", double(s.memory_planned) / 1e6}});
 }
 
 double support_product_flops(const responses::Info& info, int terms) {

@@ -59,6 +59,8 @@ assert s["factored_bytes"] == ((2 * 1024 * 7 + 7 * 225) * 3 + 225 * 3) * 4, s
 assert s["factored_bytes"] <= n["stats"]["factored_bytes"] < s["factored_bytes"] * 1.03, (s, n)
 assert m["alpha"] == 0.6 and m["balance"] == "responses", m
 assert m["extrapolation"] is True and s["extrapolated_steps"] > 0, (m, s)
+# Every tool's timing records the machine's load at its start and end.
+assert all(m["timing"][k] >= 0 for k in ("load_average_start", "load_average_end")), m["timing"]
 assert all(f <= i * (1 + 1e-5) for f, i in zip(s["final_error"], s["initial_error"])), s
 assert s["start"]["iterations"] == 20, s
 assert [i["path"] for i in m["inputs"]] == ["t.h5", "n.h5"], m["inputs"]

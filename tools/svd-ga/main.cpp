@@ -139,9 +139,9 @@ int main(int argc, char** argv) {
                  {"original_bytes_double", original * sizeof(double)},
                  {"compression_ratio", double(values) / double(original)}};
     if (!match_path.empty()) m.stats()["matched_bytes"] = matched_bytes;
-    m.timing() = {{"seconds",
+    m.timing().update({{"seconds",
                    std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()},
-                  {"search_seconds", s.search_seconds}};
+                  {"search_seconds", s.search_seconds}});
     m.write(io::manifest_path(out));
     tool.note("ID" + std::to_string(opt.transform) + ", " + s.BriefReport() + "; compression 1/" +
               std::to_string(int(std::lround(double(original) / double(values)))) + " in " +

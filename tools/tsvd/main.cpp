@@ -82,9 +82,9 @@ int main(int argc, char** argv) {
                  {"original_bytes", info.bytes()},
                  {"compression_ratio", double(factored) / double(info.bytes())}};
     if (!match_path.empty()) m.stats()["matched_bytes"] = matched_bytes;
-    m.timing() = {
+    m.timing().update({
         {"seconds",
-         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()}};
+         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()}});
     m.write(io::manifest_path(out));
     tool.note("rank " + std::to_string(opt.rank) + ", " + std::to_string(factored) + " bytes (1/" +
               std::to_string(int(std::lround(double(info.bytes()) / double(factored)))) +
