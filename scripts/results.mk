@@ -33,10 +33,9 @@ PYTHON ?= /usr/bin/python3
 # close-up (one kernel of every point); homogeneous has no row there (one kernel fits it).
 RUNS_paper := marble:16:1 checker4:20:10 candle:12:10 checker8:8:10 onyx-lines:20:10 \
   crystal-cracks:12:5 homogeneous:8:1
-# The error-vs-compression curve: the marble at more nmf terms (about 1/76, 1/127, 1/253 of the
-# responses; T = 16 above is 1/47), every method at each level's storage. marble:32:1 adds 1/24:
-# about 40 minutes more here, most of them knmf's at T = 30.
-CURVE_paper := marble:10:1 marble:6:1 marble:3:1
+# The error-vs-compression curve: the marble at more nmf terms (about 1/24, 1/76, 1/127, 1/253
+# of the responses; T = 16 above is 1/47), every method at each level's storage.
+CURVE_paper := marble:32:1 marble:10:1 marble:6:1 marble:3:1
 # 32 x 32 points, K = 15: terms scaled down so that the compression stays near 1/35.
 RUNS_small := marble:3:1 checker4:3:2
 CURVE_small := marble:6:1 marble:2:1
@@ -45,10 +44,11 @@ RESULTS_CURVE ?= $(CURVE_$(RESULTS_PRESET))
 ifeq ($(RESULTS_PRESET),paper)
 RESULTS_DOC ?= docs/results.md
 RESULTS_BENCH ?= yes
-# knmf's iterations: 7.5 s each on the paper-size marble at T = 15 (docs/knmf.md), so the
-# paper preset takes a budget (its manifests say where each run stopped) and the small one the
-# tool's default.
-RESULTS_KNMF_ITERATIONS ?= 30
+# knmf's sweeps: 3.6 s each on the paper-size marble at T = 15 and 10 s at T = 30 (docs/knmf.md;
+# about 200 would converge to a few percent of the metrics, some 4 hours for the whole run), so
+# the paper preset takes a budget (its manifests say where each run stopped) and the small one
+# the tool's default.
+RESULTS_KNMF_ITERATIONS ?= 50
 else
 RESULTS_DOC ?= $(RESULTS_OUT)/results.md
 RESULTS_BENCH ?= no

@@ -352,7 +352,7 @@ def plot(curve, path):
     from matplotlib.ticker import FixedLocator, FuncFormatter, NullFormatter
 
     xs = [1 / r.m(stem).ratio for r in curve for stem, _ in METHODS]
-    ticks = [t for t in (10, 20, 35, 50, 75, 100, 150, 250, 500, 1000)
+    ticks = [t for t in (10, 25, 50, 75, 100, 150, 250, 500, 1000)
              if min(xs) / 1.1 <= t <= max(xs) * 1.1]
     for ax, title in zip(axes, ("average relative error per response", "mean relighting error")):
         ax.set_xscale("log")
