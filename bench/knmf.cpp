@@ -2,7 +2,7 @@
 // responses), T = 15 (nmf's storage at T = 16), one cluster.
 //   build/bin/bench_knmf [examples/materials/marble.json] [iterations]   (make bench builds it)
 // Reports, with the load average before and after (the machine may be shared):
-//   - the weighted Gram kernels of lib/factor/cd.h (portable, AVX2, AVX-512: those the CPU has)
+//   - the weighted Gram kernels of lib/factor/cd.h (portable and AVX2: those the CPU has)
 //     at a window's size (m = K^2 = 1521 vectors) and the widths knmf meets, in GFLOP/s
 //     counting 2 m T^2 flops per call (the full matrix, though the kernels compute the blocks
 //     on and above the diagonal),
@@ -12,7 +12,6 @@
 //     speed-up, measured in this run.
 // The data file is shared with bench_nmf (TMPDIR/tl-bench-nmf/marble-paper.h5).
 #include <omp.h>
-#include <unistd.h>
 
 #include <chrono>
 #include <cstdio>
@@ -24,6 +23,7 @@
 #include "factor/knmf.h"
 #include "responses/responses.h"
 #include "sim/truth.h"
+#include "util/load.h"
 #include "util/rng.h"
 
 namespace fs = std::filesystem;
@@ -32,12 +32,6 @@ using namespace tl;
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double load_average() {
-  double l[1] = {0};
-  getloadavg(l, 1);
-  return l[0];
-}
 
 double total(const std::array<double, 3>& e) {
   return e[0] + e[1] + e[2];

@@ -32,6 +32,7 @@
 
 #include "responses/responses.h"
 #include "sim/truth.h"
+#include "util/load.h"
 #include "util/rng.h"
 
 namespace fs = std::filesystem;
@@ -258,14 +259,8 @@ int main(int argc, char** argv) {
       "flop count      2 N K^2 T = %.1f MFLOP per support product, 18 per iteration = "
       "%.2f GFLOP\n",
       product / 1e6, per_iteration / 1e9);
-  std::printf("OpenBLAS        %s, core %s; %d cores; load average now %s\n", openblas_get_config(),
-              openblas_get_corename(), threads, [] {
-                double l[1] = {0};
-                getloadavg(l, 1);
-                static char b[16];
-                std::snprintf(b, sizeof b, "%.1f", l[0]);
-                return b;
-              }());
+  std::printf("OpenBLAS        %s, core %s; %d cores; load average now %.1f\n",
+              openblas_get_config(), openblas_get_corename(), threads, load_average());
 
   double s1 = 0, s1c = 0, sn = 0, snc = 0;
   std::sscanf(in_child([] { return sgemm_rate(1); }).c_str(), "%lf %lf", &s1, &s1c);

@@ -3,7 +3,6 @@
 #include <omp.h>
 #include <unistd.h>
 
-#include <cstdlib>
 #include <iostream>
 #include <opencv2/core/utility.hpp>
 #include <sstream>
@@ -11,6 +10,7 @@
 #include "cli/parse.h"
 #include "io/atomic.h"
 #include "util/error.h"
+#include "util/load.h"
 #include "util/version.h"
 
 namespace tl::cli {
@@ -169,13 +169,6 @@ io::Json Tool::params() const {
   for (const auto& [name, get] : recorders_) p[name] = get();
   return p;
 }
-
-namespace {
-double load_average() {
-  double load[1] = {0};
-  return getloadavg(load, 1) == 1 ? load[0] : 0.0;
-}
-}  // namespace
 
 io::Manifest Tool::manifest(const std::string& schema) const {
   io::Manifest m(schema, name_, command_, params());
