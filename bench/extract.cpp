@@ -5,8 +5,9 @@
 //   make bench && build/bin/bench_extract [key=value ...]
 //     rig=small|default   material=marble|checker4|...   k=15 (spacing = K)   size=64
 //     psf=<rig's camera.psf_sigma_px, for the rig>   model_psf=<psf, for the inversion>
-//     scale=<rig's geometry.scale>   noise=0|1   cfa=1|0 (fit native samples)   native=1 (native_density)   energy=1|0 (keep_energy)   coupling=1[,0,...]   tikhonov=1e-2[,1e-1,...]   margin=2   iterations=300
-//     methods=invert,resample   threads=<OpenMP default>
+//     scale=<rig's geometry.scale>   noise=0|1   cfa=1|0 (fit native samples)   native=1 (native_density)   energy=1|0 (keep_energy)   coupling=1[,0,...]   tikhonov=-1 (the default)[,1e-2,...]   margin=2   iterations=300
+//     methods=invert,resample   solver=auto[,window,pattern] (the inversion's, each in turn)
+//     threads=<OpenMP default>   repeat=1
 //
 // The sample is placed at the rig's ROI corner (+16). Time per point is the wall time of
 // extract_responses (images already in memory; building the camera model included) over the
@@ -80,21 +81,25 @@ int main(int argc, char** argv) {
     const int repeat = std::stoi(get("repeat", "1"));
     std::stringstream methods(get("methods", "invert,resample"));
     struct Run {
-      std::string method, tikhonov, coupling;
+      std::string method, tikhonov, coupling, solver;
     };
     std::vector<Run> runs;
     for (std::string method; std::getline(methods, method, ',');) {
-      std::stringstream weights(get("tikhonov", "1e-2"));
+      std::stringstream weights(get("tikhonov", "-1"));
       for (std::string t; std::getline(weights, t, ',');) {
         std::stringstream couplings(get("coupling", "1"));
         for (std::string c; std::getline(couplings, c, ',');) {
-          runs.push_back({method, t, c});
+          std::stringstream solvers(get("solver", "auto"));
+          for (std::string v; std::getline(solvers, v, ',');) {
+            runs.push_back({method, t, c, v});
+            if (method != "invert") break;
+          }
           if (method != "invert") break;
         }
         if (method != "invert") break;
       }
     }
-    for (const auto& [method, tikhonov, coupling] : runs) {
+    for (const auto& [method, tikhonov, coupling, solver] : runs) {
       tl::responses::ExtractOptions opt;
       opt.kernel_size = so.kernel_size;
       opt.invert = method == "invert";
@@ -106,6 +111,12 @@ int main(int argc, char** argv) {
       opt.keep_energy = get("energy", "1") == "1";
       opt.coupling = std::stod(coupling);
       opt.max_iterations = std::stoi(get("iterations", "300"));
+      using Solver = tl::responses::ExtractOptions::Solver;
+      if (solver != "auto" && solver != "window" && solver != "pattern") {
+        std::fprintf(stderr, "bench_extract: solver is auto, window or pattern, got %s\n", solver.c_str());
+        return 2;
+      }
+      opt.solver = solver == "window" ? Solver::kWindow : solver == "pattern" ? Solver::kPattern : Solver::kAuto;
       double best = 1e30;
       tl::responses::Comparison c;
       tl::responses::ExtractStats st;
@@ -119,10 +130,11 @@ int main(int argc, char** argv) {
                   method.c_str(), c.median, c.p95, c.mean, c.energy_median, c.energy_p95,
                   1e3 * best / st.valid, best, st.valid);
       if (opt.invert)
-        std::printf(" | model psf %.2f, tikhonov %g, coupling %g, margin %d: CG iterations mean %.1f max %d, %d unconverged, "
-                    "residual median %.4f, %zu weights, native RGB %d%d%d",
-                    opt.psf.sigma_px, opt.tikhonov, opt.coupling, opt.margin, st.iterations_mean, st.iterations_max,
-                    st.unconverged, st.residual_median, st.model_weights, st.native[0], st.native[1], st.native[2]);
+        std::printf(" | solver %s, model psf %.2f, tikhonov %g, coupling %g, margin %d: CG iterations mean %.1f max %d, "
+                    "%d unconverged, residual median %.4f, %zu weights, native RGB %d%d%d, factor %zu non-zeros in %.2f s",
+                    st.solver.c_str(), opt.psf.sigma_px, st.tikhonov, opt.coupling, opt.margin, st.iterations_mean,
+                    st.iterations_max, st.unconverged, st.residual_median, st.model_weights, st.native[0], st.native[1],
+                    st.native[2], st.factor_nonzeros, st.factor_seconds);
       std::printf("\n");
     }
     rusage ru{};

@@ -35,13 +35,16 @@ COMPARE ?=
 # and the blur the calibration estimated (calib/homography.json, calib/psf.json). PSF_SIGMA
 # overrides the blur with a single Gaussian of that sigma in camera pixels (0: the pixel box).
 EXTRACT_METHOD ?= invert
+# How the inversion is solved (extract-responses --solver): auto, pattern (all points of a grid
+# pattern at once) or window (each point alone).
+EXTRACT_SOLVER ?= auto
 PSF_SIGMA ?=
 EXTRACT_PSF := $(if $(PSF_SIGMA),,$(OUT)/calib/psf.json)
 # What the light a defocused projector spreads past the ROI's edge lands on (extract-responses
 # --beyond-roi): sample (the sample goes on past the ROI) or nothing (it ends at the ROI's edge).
 BEYOND_ROI ?= sample
 
-extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixel-pitch": $(PIXEL_PITCH), "reference": "$(ALBEDO)", "memory-mb": $(MEMORY_MB), "method": "$(EXTRACT_METHOD)", "beyond-roi": "$(BEYOND_ROI)"$(if $(PSF_SIGMA),$(comma) "psf-sigma": $(PSF_SIGMA))}
+extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixel-pitch": $(PIXEL_PITCH), "reference": "$(ALBEDO)", "memory-mb": $(MEMORY_MB), "method": "$(EXTRACT_METHOD)", "solver": "$(EXTRACT_SOLVER)", "beyond-roi": "$(BEYOND_ROI)"$(if $(PSF_SIGMA),$(comma) "psf-sigma": $(PSF_SIGMA))}
 $(call keep-params,extract)
 
 .PHONY: responses

@@ -1,8 +1,14 @@
 #include "responses/extract.h"
 
+#include <Eigen/SparseCholesky>
+#include <Eigen/SparseCore>
+#include <omp.h>
+
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <map>
+#include <memory>
 #include <optional>
 
 #include "camera/optics.h"
@@ -72,6 +78,18 @@ bool response(const exr::Image& img, const camera::Mapping& map, int px, int py,
   return true;
 }
 
+// Whether the K x K window around (px, py) is seen. H maps its square to a convex
+// quadrilateral (the lens bends its edges by far less than a pixel across a window), so the
+// four corners inside the (convex) image suffice.
+bool window_seen(const camera::Mapping& map, const exr::Image& img, int px, int py, int half) {
+  for (double cy : {py - half - 0.5, py + half + 0.5})
+    for (double cx : {px - half - 0.5, px + half + 0.5}) {
+      const cv::Point2d c = map.to_camera({cx, cy});
+      if (!(c.x >= 0 && c.y >= 0 && c.x <= img.width - 1 && c.y <= img.height - 1)) return false;
+    }
+  return true;
+}
+
 // Per-thread scratch of the inversion.
 struct Scratch {
   std::vector<std::uint32_t> start;  // camera pixel (row of A) r owns [start[r], start[r + 1])
@@ -116,8 +134,14 @@ class Inverter {
     // fitted to its own samples.
     coupled_ = opt.cfa != camera::Cfa::kMono && opt.coupling > 0 && (!dense_[0] || !dense_[2]);
     for (int ch = 0; ch < 3; ++ch) native_[ch] = dense_[ch] || coupled_;
+    tikhonov_ = opt.tikhonov >= 0 ? opt.tikhonov
+                                  : (dense_[0] && dense_[1] && dense_[2] ? kTikhonovDense : kTikhonovSparse);
   }
+  double tikhonov() const { return tikhonov_; }
   bool native(int c) const { return native_[c]; }
+  bool dense(int c) const { return dense_[c]; }
+  bool coupled() const { return coupled_; }
+  const camera::CameraOptics& optics() const { return optics_; }
 
   std::size_t weights() const { return optics_.weights(); }
 
@@ -130,11 +154,7 @@ class Inverter {
     // The K x K window itself must be seen. H maps its square to a convex quadrilateral (the
     // lens bends its edges by far less than a pixel across a window), so the four corners
     // inside the (convex) image suffice.
-    for (double cy : {py - half - 0.5, py + half + 0.5})
-      for (double cx : {px - half - 0.5, px + half + 0.5}) {
-        const cv::Point2d c = cal_.to_camera({cx, cy});
-        if (!(c.x >= 0 && c.y >= 0 && c.x <= img.width - 1 && c.y <= img.height - 1)) return false;
-      }
+    if (!window_seen(cal_, img, px, py, half)) return false;
     // Camera pixels whose footprint may meet the (K + 2m) window: its corners through the
     // mapping, a pixel further for the lens's bending of the edges.
     double lo_x = HUGE_VAL, lo_y = HUGE_VAL, hi_x = -HUGE_VAL, hi_y = -HUGE_VAL;
@@ -216,7 +236,7 @@ class Inverter {
       for (std::size_t r = 0; r < rows; ++r)
         if (s.use[r * 3 + c])
           for (std::uint32_t e = s.start[r]; e < s.start[r + 1]; ++e) diag += double(s.w[e]) * s.w[e];
-      const double lambda = opt_.tikhonov * diag / double(unknowns);
+      const double lambda = tikhonov_ * diag / double(unknowns);
       // CGLS on [A; sqrt(lambda) I] x = [b; 0]: r = b - A x, g = A^T r - lambda x.
       double atb = 0;
       apply_t(s.b, s.g, c);
@@ -305,7 +325,7 @@ class Inverter {
     for (std::size_t r = 0; r < rows; ++r)
       for (std::uint32_t e = s.start[r]; e < s.start[r + 1]; ++e) diag += double(s.w[e]) * s.w[e];
     diag /= double(unknowns) * 3;  // the samples are shared by the three channels
-    const double lambda = opt_.tikhonov * diag, mu = opt_.coupling * diag;
+    const double lambda = tikhonov_ * diag, mu = opt_.coupling * diag;
     // out = N v = A^T A v (masked) + lambda v + mu C^T C v.
     std::vector<double>& av = s.q;
     av.assign(rows * 3, 0);
@@ -382,6 +402,161 @@ class Inverter {
   camera::CameraOptics optics_;
   std::array<bool, 3> dense_{}, native_{};
   bool coupled_ = false;
+  double tikhonov_ = kTikhonovSparse;
+};
+
+// The inversion of a whole grid pattern at once (ExtractOptions::kPattern). The unknowns are
+// every projector pixel of the ROI and a margin of K/2 + m around it; the data every camera
+// pixel whose weights lie on them (per channel its own mosaic samples, or every pixel for a
+// channel fitted to the demosaiced image). The normal matrix A^T A + lambda I of each such
+// row set does not depend on the pattern, so it is factored once (Eigen's SimplicialLLT with
+// AMD ordering: banded, about 25 non-zeros per row before fill); a pattern's exit radiance is
+// then x = N^-1 A^T b, exact where CG(LS) per window stops at a tolerance, and each lit point's
+// response is x over its K x K window. Written here, not taken from a library, only in how the
+// rows are chosen; the factorisation is Eigen's. (CHOLMOD's supernodal factor would solve
+// several right-hand sides at BLAS-3 speed, at the cost of a dependency; not needed so far.)
+class PatternSolver {
+ public:
+  PatternSolver(const geometry::Calibration& cal, const ExtractOptions& opt, Rect roi, const Inverter& inv)
+      : opt_(opt) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const int grow = opt.kernel_size / 2 + opt.margin;
+    x0_ = std::max(0, roi.x - grow);
+    y0_ = std::max(0, roi.y - grow);
+    w_ = std::min(cal.projector.w, roi.x + roi.w + grow) - x0_;
+    h_ = std::min(cal.projector.h, roi.y + roi.h + grow) - y0_;
+    const int pw = cal.projector.w;
+    const Eigen::Index unknowns = Eigen::Index(w_) * h_;
+    const camera::CameraOptics& optics = inv.optics();
+    for (int c = 0; c < 3; ++c) {
+      set_of_[c] = inv.native(c) ? c : 3;
+      dense_[c] = inv.dense(c);
+    }
+    for (int c = 0; c < 3; ++c) {
+      const int k = set_of_[c];
+      if (sets_[k]) continue;
+      auto rs = std::make_unique<RowSet>();
+      std::vector<Eigen::Triplet<double>> entries;
+      for (int y = 0; y < cal.camera.h; ++y)
+        for (int x = 0; x < cal.camera.w; ++x) {
+          if (k < 3 && camera::cfa_channel(opt.cfa, x, y) != k) continue;
+          const auto idx = optics.pixel_index(x, y);
+          if (idx.empty()) continue;
+          bool inside = true;
+          for (std::uint32_t e : idx) {
+            const int i = int(e % std::uint32_t(pw)) - x0_, j = int(e / std::uint32_t(pw)) - y0_;
+            inside = inside && i >= 0 && j >= 0 && i < w_ && j < h_;
+          }
+          // A pixel that also sees light from outside the unknowns would pull it inside.
+          if (!inside) continue;
+          const auto wt = optics.pixel_weight(x, y);
+          const int row = int(rs->pixels.size());
+          for (std::size_t e = 0; e < idx.size(); ++e) {
+            const int i = int(idx[e] % std::uint32_t(pw)) - x0_, j = int(idx[e] / std::uint32_t(pw)) - y0_;
+            entries.emplace_back(row, Eigen::Index(j) * w_ + i, wt[e]);
+          }
+          rs->pixels.push_back({x, y});
+        }
+      rs->a.resize(Eigen::Index(rs->pixels.size()), unknowns);
+      rs->a.setFromTriplets(entries.begin(), entries.end());
+      Eigen::SparseMatrix<double> normal = Eigen::SparseMatrix<double>(rs->a.transpose()) * rs->a;
+      // lambda relative to the mean diagonal of A^T A over the unknowns some pixel sees (as the
+      // window solver's, over its window).
+      double diag = 0;
+      Eigen::Index seen = 0;
+      for (Eigen::Index u = 0; u < unknowns; ++u) {
+        const double d = normal.coeff(u, u);
+        diag += d;
+        seen += d > 0;
+      }
+      const double lambda = inv.tikhonov() * (seen ? diag / double(seen) : 1.0);
+      Eigen::SparseMatrix<double> id(unknowns, unknowns);
+      id.setIdentity();
+      normal += lambda > 0 ? lambda * id : 1e-12 * id;
+      rs->llt.compute(normal);
+      if (rs->llt.info() != Eigen::Success)
+        throw Error("the camera model's normal matrix could not be factored (" + std::to_string(unknowns) +
+                        " unknowns)",
+                    "check the homography and --psf, or use --solver window");
+      // Non-zeros of L: the column pointers of the factor.
+      const auto& l = rs->llt.matrixL().nestedExpression();
+      factor_nonzeros_ += std::size_t(l.nonZeros());
+      sets_[k] = std::move(rs);
+    }
+    factor_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+
+  std::size_t factor_nonzeros() const { return factor_nonzeros_; }
+  double factor_seconds() const { return factor_seconds_; }
+
+  // The exit radiance over the unknowns, x[c][(y - y0) * w + (x - x0)], of one pattern's image,
+  // and its fit's relative residual ||A x - b|| / ||b|| over every channel's rows.
+  struct Solution {
+    std::array<Eigen::VectorXd, 3> x;
+    double residual = 0;
+  };
+  Solution solve(const exr::Image& img) const {
+    Solution s;
+    double num[3] = {0, 0, 0}, den[3] = {0, 0, 0};
+    // The channels are independent; the factors are shared read-only.
+#pragma omp parallel for schedule(static, 1)
+    for (int c = 0; c < 3; ++c) {
+      const RowSet& rs = *sets_[set_of_[c]];
+      Eigen::VectorXd b(Eigen::Index(rs.pixels.size()));
+      for (std::size_t r = 0; r < rs.pixels.size(); ++r)
+        b[Eigen::Index(r)] = img.at(rs.pixels[r].x, rs.pixels[r].y, c) * opt_.white_balance[c];
+      s.x[c] = rs.llt.solve(rs.a.transpose() * b);
+      num[c] = (rs.a * s.x[c] - b).squaredNorm();
+      den[c] = b.squaredNorm();
+    }
+    const double n = num[0] + num[1] + num[2], d = den[0] + den[1] + den[2];
+    s.residual = d > 0 ? std::sqrt(n / d) : 0;
+    return s;
+  }
+
+  // Lit point (px, py)'s response from a pattern's solution: its K x K window, negative values
+  // (noise) clipped; a channel fitted to the demosaiced image is scaled to the resampled
+  // window's sum (keep_energy, as the window solver does).
+  void response(const exr::Image& img, const camera::Mapping& map, const Solution& s, int px, int py,
+                float* out) const {
+    const int k = opt_.kernel_size, half = k / 2;
+    double scale[3] = {1, 1, 1};
+    if (opt_.keep_energy && !(dense_[0] && dense_[1] && dense_[2])) {
+      std::vector<float> resampled(std::size_t(k) * k * 3);
+      resample(img, map, px - half, py - half, k, opt_, resampled.data());
+      for (int c = 0; c < 3; ++c) {
+        if (dense_[c]) continue;
+        double fit = 0, ref = 0;
+        for (int dy = -half; dy <= half; ++dy)
+          for (int dx = -half; dx <= half; ++dx) {
+            fit += std::max(0.0, s.x[c][index(px + dx, py + dy)]);
+            ref += resampled[(std::size_t(dy + half) * k + (dx + half)) * 3 + c];
+          }
+        if (fit > 0 && ref > 0) scale[c] = ref / fit;
+      }
+    }
+    for (int dy = -half; dy <= half; ++dy)
+      for (int dx = -half; dx <= half; ++dx)
+        for (int c = 0; c < 3; ++c)
+          // Noise makes dark exit pixels slightly negative; Rd is not, and readers refuse it.
+          out[window_index(k, dx, dy, c)] = float(std::max(0.0, scale[c] * s.x[c][index(px + dx, py + dy)]));
+  }
+
+ private:
+  struct RowSet {
+    std::vector<cv::Point> pixels;  // camera pixel of each row
+    Eigen::SparseMatrix<double, Eigen::RowMajor> a;
+    Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>> llt;
+  };
+  Eigen::Index index(int x, int y) const { return Eigen::Index(y - y0_) * w_ + (x - x0_); }
+
+  const ExtractOptions& opt_;
+  int x0_ = 0, y0_ = 0, w_ = 0, h_ = 0;
+  std::array<int, 3> set_of_{};  // channel -> row set: its own mosaic samples (c) or all (3)
+  std::array<bool, 3> dense_{};
+  std::array<std::unique_ptr<RowSet>, 4> sets_;
+  std::size_t factor_nonzeros_ = 0;
+  double factor_seconds_ = 0;
 };
 
 }  // namespace
@@ -398,8 +573,7 @@ bool ExtractOptions::IsValid(std::string* error) const {
   if (!(pixel_pitch_mm > 0)) return fail("the pixel pitch must be positive");
   if (std::string why; !psf.IsValid(&why)) return fail(why);
   if (margin < 0 || margin > 8) return fail("the margin must be in 0..8, got " + std::to_string(margin));
-  if (!(tikhonov >= 0) || !std::isfinite(tikhonov))
-    return fail("the Tikhonov weight must be non-negative and finite");
+  if (!std::isfinite(tikhonov)) return fail("the Tikhonov weight must be finite (negative: the default)");
   if (max_iterations < 1) return fail("max_iterations must be positive");
   if (!(tolerance > 0)) return fail("the tolerance must be positive");
   if (!(native_density >= 0)) return fail("native_density must be non-negative");
@@ -500,10 +674,23 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
   // The camera model, once for the whole camera (camera/optics.h: ~0.2 s and a few MB for
   // small.json, ~2.5 s and ~90 MB for default.json).
   std::optional<Inverter> inverter;
+  std::optional<PatternSolver> pattern;
   if (opt.invert) {
     inverter.emplace(cal, opt);
     stats.model_weights = inverter->weights();
     for (int c = 0; c < 3; ++c) stats.native[c] = inverter->native(c);
+    if (opt.solver == ExtractOptions::Solver::kPattern && inverter->coupled())
+      throw Error("the pattern solver cannot tie sparse red and blue to green: the coupling's weights differ "
+                  "from point to point",
+                  "use --solver window (or auto), or --coupling 0");
+    if (opt.solver == ExtractOptions::Solver::kPattern ||
+        (opt.solver == ExtractOptions::Solver::kAuto && !inverter->coupled())) {
+      pattern.emplace(cal, opt, roi, *inverter);
+      stats.factor_nonzeros = pattern->factor_nonzeros();
+      stats.factor_seconds = pattern->factor_seconds();
+    }
+    stats.solver = pattern ? "pattern" : "window";
+    stats.tikhonov = inverter->tikhonov();
   }
   double iteration_sum = 0;
   std::vector<double> residuals;
@@ -530,6 +717,25 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
         // Points are independent (each writes its own window and record): the result does
         // not depend on the thread count.
         const long points = long(n) * p.count_x;
+        if (pattern) {
+          const PatternSolver::Solution sol = pattern->solve(img);
+#pragma omp parallel for schedule(dynamic, 4)
+          for (long t = 0; t < points; ++t) {
+            const std::size_t r = std::size_t(t / p.count_x);
+            const int px = p.origin_x + int(t % p.count_x) * p.step, py = roi.y + rows[r0 + r];
+            if (!roi.contains(px, py)) continue;
+            const std::size_t col = std::size_t(px - roi.x);
+            float* dst = buf.data() + r * row_floats + col * window;
+            if (window_seen(cal, img, px, py, opt.kernel_size / 2)) {
+              pattern->response(img, cal, sol, px, py, dst);
+              valid[r * roi.w + col] = 1;
+              solved[r * roi.w + col].residual = sol.residual;
+            } else {
+              std::fill(dst, dst + window, 0.0f);
+            }
+          }
+          continue;
+        }
 #pragma omp parallel
         {
           Scratch scratch;

@@ -64,6 +64,7 @@
 #include <array>
 #include <cstddef>
 #include <functional>
+#include <string>
 #include <opencv2/core.hpp>
 
 #include "camera/cfa.h"
@@ -115,14 +116,28 @@ struct ExtractOptions {
   // Scale each channel sparser than native_density (fitted to the demosaiced image, or tied
   // by the coupling) to the resampled response's sum (its energy).
   bool keep_energy = true;
+  // How the inversion is solved. kPattern: all points of a grid pattern at once, on one
+  // normal matrix per channel over the whole ROI (and a margin of K/2 + m pixels), factored
+  // once by sparse Cholesky: every camera pixel that sees the ROI is data, the neighbouring
+  // lit points' tails are unknowns of their own windows, and a pattern costs two triangular
+  // solves per channel. kWindow: each point alone by CG(LS) on its window and ring (below).
+  // The coupling's rho_c differ per point, so a coupled inversion is solved per window;
+  // kAuto takes kPattern whenever the channels are not coupled.
+  enum class Solver { kAuto, kWindow, kPattern };
+  Solver solver = Solver::kAuto;
   int margin = 2;            // m: ring of unknowns around the window, projector pixels
-  double tikhonov = 1e-2;    // lambda relative to mean(diag(A^T A))
+  // lambda relative to mean(diag(A^T A)); negative: kTikhonovSparse where a channel is sparser
+  // than native_density (the prior fills in what the mosaic leaves open), kTikhonovDense where
+  // every channel is dense (docs/extract.md has both measurements).
+  double tikhonov = -1;
   int max_iterations = 300;  // CG(LS) iterations per response (and channel, uncoupled)
   double tolerance = 1e-5;   // stop when ||A^T r - lambda x|| < tolerance ||A^T b||
   // False with a message for an even or non-positive K, supersample < 1, pitch <= 0, or an
   // inversion setting out of range (negative PSF, margin, weights; no iterations).
   bool IsValid(std::string* error) const;
 };
+
+constexpr double kTikhonovSparse = 1e-2, kTikhonovDense = 2e-3;
 
 struct ExtractStats {
   int points = 0;        // grid points in the ROI
@@ -137,6 +152,12 @@ struct ExtractStats {
   int unconverged = 0;
   double residual_median = 0;
   std::size_t model_weights = 0;  // non-zeros of the camera model A (8 bytes each)
+  // The solver used ("window", "pattern"; empty without inversion) and, for kPattern, the
+  // non-zeros of the Cholesky factors (12 bytes each) and the seconds spent factoring.
+  std::string solver;
+  double tikhonov = 0;  // the relative Tikhonov weight used
+  std::size_t factor_nonzeros = 0;
+  double factor_seconds = 0;
   std::array<bool, 3> native{};   // channels fitted to their own mosaic samples
 };
 

@@ -27,6 +27,7 @@ using fixture::SceneOptions;
 // rig's (with a camera large enough to see the projector).
 struct Figures {
   Comparison inverted, resampled;
+  Comparison window;  // the per-window solver where the default solved by pattern
   ExtractStats stats;
 };
 
@@ -48,6 +49,16 @@ Figures extract(const std::string& material, double scale = 0) {
   Figures f;
   f.inverted = fixture::extract_and_compare(s, opt, &f.stats);
   const Comparison& c = f.inverted;
+  if (f.stats.solver == "pattern") {
+    ExtractOptions w = opt;
+    w.solver = ExtractOptions::Solver::kWindow;
+    w.tikhonov = kTikhonovSparse;
+    ExtractStats ws;
+    f.window = fixture::extract_and_compare(s, w, &ws);
+    EXPECT_EQ(ws.solver, "window");
+    std::printf("[ extract ] %s, scale %.2f: window solver (tikhonov %g) median %.4f p95 %.4f\n", material.c_str(),
+                s.rig.geometry.scale, ws.tikhonov, f.window.median, f.window.p95);
+  }
   ExtractOptions plain = opt;
   plain.invert = false;
   f.resampled = fixture::extract_and_compare(s, plain);
@@ -81,6 +92,9 @@ Figures extract(const std::string& material, double scale = 0) {
 void expect_better(const std::string& material) {
   const Figures f = extract(material);
   EXPECT_TRUE(f.stats.native[0] && f.stats.native[1] && f.stats.native[2]);
+  // Red and blue are coupled to green: solved per window, with the sparse mosaic's weight.
+  EXPECT_EQ(f.stats.solver, "window");
+  EXPECT_DOUBLE_EQ(f.stats.tikhonov, kTikhonovSparse);
   EXPECT_LT(f.inverted.median, 0.25) << material;
   EXPECT_LT(f.inverted.p95, 0.40) << material;
   EXPECT_GT(f.resampled.median, 1.5 * f.inverted.median) << material;
@@ -96,7 +110,46 @@ TEST(ExtractResponses, MeetsTheTargetWhereTheMosaicSuffices) {
   EXPECT_TRUE(f.stats.native[0] && f.stats.native[1] && f.stats.native[2]);
   EXPECT_LT(f.inverted.median, 0.03);
   EXPECT_LT(f.inverted.p95, 0.08);
+  // Every channel dense: solved by pattern, at least as well as per window at the sparse
+  // weight (the pattern solve is exact where CG stops at its tolerance, and sees every pixel).
+  EXPECT_EQ(f.stats.solver, "pattern");
+  EXPECT_DOUBLE_EQ(f.stats.tikhonov, kTikhonovDense);
+  EXPECT_GT(f.stats.factor_nonzeros, 0u);
+  EXPECT_LT(f.inverted.median, 1.02 * f.window.median);
+  EXPECT_LT(f.inverted.p95, 1.02 * f.window.p95);
   EXPECT_GT(f.resampled.median, 0.1);  // the camera's blur, which resampling keeps
+}
+
+// The coupling's weights differ per point: no single normal matrix, so no pattern solve.
+TEST(ExtractResponses, PatternSolverRefusesCoupledChannels) {
+  SceneOptions so;
+  so.size = 64;
+  so.kernel_size = so.spacing = 5;
+  Scene s;
+  fixture::capture(so, s);
+  ExtractOptions opt;
+  opt.kernel_size = 5;
+  opt.psf = s.rig.camera.psf();
+  opt.cfa = s.rig.camera.cfa;
+  opt.solver = ExtractOptions::Solver::kPattern;
+  try {
+    fixture::extract_and_compare(s, opt);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot tie"), std::string::npos) << e.what();
+  }
+  // Uncoupled, the same sparse mosaic solves by pattern (red and blue fitted to the
+  // demosaiced image, scaled to the resampled sums) and agrees with the window solver.
+  opt.coupling = 0;
+  ExtractStats ps, ws;
+  const Comparison p = fixture::extract_and_compare(s, opt, &ps);
+  opt.solver = ExtractOptions::Solver::kWindow;
+  const Comparison w = fixture::extract_and_compare(s, opt, &ws);
+  EXPECT_EQ(ps.solver, "pattern");
+  EXPECT_EQ(ws.solver, "window");
+  EXPECT_EQ(ps.valid, 64 * 64);
+  EXPECT_LT(p.median, 1.1 * w.median);
+  EXPECT_LT(p.energy_median, 0.03);
 }
 
 TEST(ExtractResponses, RefusesKernelAboveSpacingAndIncompleteSets) {

@@ -129,7 +129,17 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"sample", "nothing"}));
   tool.option("--cfa", cfa_text,
               "Mosaic layout the captures were demosaiced from (auto: their source_cfa attribute)");
-  tool.option("--tikhonov", opt.tikhonov, "Regularisation weight of the inversion, relative");
+  std::string solver_text = "auto";
+  tool.option("--solver", solver_text,
+              "How the inversion is solved: pattern (all points of a grid pattern at once, on "
+              "normal matrices factored once for the whole ROI: several times faster), window "
+              "(each point alone by conjugate gradients on its window), auto (pattern unless "
+              "sparse red and blue are coupled to green, which needs window)")
+      ->check(CLI::IsMember({"auto", "pattern", "window"}));
+  tool.option("--tikhonov", opt.tikhonov,
+              "Regularisation weight of the inversion, relative to the model's mean squared weight "
+              "(negative: 0.01 where red or blue is sparser than one sample per unknown, 0.002 where "
+              "every channel is dense)");
   tool.option("--coupling", opt.coupling,
               "Weight tying sparse red and blue to green's shape in the inversion (0: independent)");
 
@@ -166,6 +176,8 @@ int main(int argc, char** argv) {
     const bool blur_unknown = psf_path.empty() && psf_sigma < 0 && method == "invert";
     if (opt.kernel_size == 0) opt.kernel_size = default_kernel(set.spacing);
     opt.invert = method == "invert";
+    using Solver = responses::ExtractOptions::Solver;
+    opt.solver = solver_text == "pattern" ? Solver::kPattern : solver_text == "window" ? Solver::kWindow : Solver::kAuto;
     if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
     const std::vector<fs::path> images = grid_images(set, images_dir);
     if (cfa_text != "auto") {
@@ -273,6 +285,10 @@ int main(int argc, char** argv) {
                             {"spectrum_min", ds.spectrum_min},
                             {"clipped", ds.clipped}};
     m.stats()["inversion"] = {{"method", method},
+                              {"solver", st.solver},
+                              {"tikhonov", st.tikhonov},
+                              {"factor_nonzeros", st.factor_nonzeros},
+                              {"factor_seconds", st.factor_seconds},
                               {"camera_px_per_projector_px", density},
                               {"psf", blur["psf"]},
                               {"cfa", camera::cfa_name(opt.cfa)},
