@@ -4,6 +4,7 @@
 
 #include "io/hash.h"
 #include "util/error.h"
+#include "util/load.h"
 #include "util/version.h"
 
 namespace tl::io {
@@ -38,11 +39,17 @@ void Manifest::add_output(const fs::path& path, const std::vector<std::size_t>& 
 }
 
 CommitResult Manifest::write(const fs::path& path) const {
+  // What the process has used by now, whichever tool writes: the figures docs/performance.md
+  // sums per stage. Timing, so a re-run that differs only here rewrites nothing.
+  Json doc = doc_;
+  doc["timing"]["process_seconds"] = process_seconds();
+  doc["timing"]["cpu_seconds"] = cpu_seconds();
+  doc["timing"]["peak_rss_mb"] = peak_rss_mb();
   std::error_code ec;
   if (fs::is_regular_file(path, ec)) {
     try {
       Json old = Json::parse(read_file(path));
-      Json now = doc_;
+      Json now = doc;
       if (old.is_object()) old.erase("timing");
       now.erase("timing");
       if (old == now) return CommitResult::kUnchanged;
@@ -50,7 +57,7 @@ CommitResult Manifest::write(const fs::path& path) const {
       // An unreadable old manifest is simply replaced.
     }
   }
-  return write_file_atomic(path, doc_.dump(2) + "\n");
+  return write_file_atomic(path, doc.dump(2) + "\n");
 }
 
 Json read_manifest(const fs::path& path, const std::string& expected_kind, int max_version) {
