@@ -77,7 +77,9 @@ $(foreach step,patterns bracket hdr demosaic homography psf,$(call keep-params,$
 # simulates a rig of its own; real captures share the devices, so they hold a lock.
 COVER_SCENE := $(if $(TRUTH),--scene cover)
 SAMPLE_SCENE := $(if $(TRUTH),--scene sample --truth $(TRUTH))
-CAM_BRACKET := $(if $(TRUTH),,flock $(OUT)/.devices.lock) $(BIN)/cam-bracket
+# The virtual camera keeps its optics weights in $(OUT)/cache between captures (a simulation
+# cost; the captures are the same without).
+CAM_BRACKET := $(if $(TRUTH),,flock $(OUT)/.devices.lock) $(BIN)/cam-bracket $(if $(TRUTH),--optics-cache $(OUT)/cache)
 
 # The pattern ids, known once proj-pattern has run: a generated include (make re-reads the
 # makefiles after making it). Written only when the list changes.

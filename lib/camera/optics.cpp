@@ -2,7 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
 
+#include "io/atomic.h"
+#include "io/hash.h"
 #include "util/error.h"
 
 namespace tl::camera {
@@ -381,6 +386,85 @@ cv::Mat CameraOptics::image(const cv::Mat& projector_radiance) const {
     }
   }
   return out;
+}
+
+namespace {
+
+// The cache file: a magic, the key (the hash of everything the model depends on), the sizes and
+// the three arrays, native byte order (a cache, not an exchange format).
+constexpr char kOpticsMagic[8] = {'T', 'L', 'O', 'P', 'T', '0', '0', '1'};
+
+std::string optics_key(const Mapping& mapping, const Psf& psf, double defocus_px) {
+  std::string d;
+  char b[64];
+  auto put = [&](double v) {
+    std::snprintf(b, sizeof b, "%.17g,", v);
+    d += b;
+  };
+  d = "camera optics 1:";  // the model's version: a change to how it is built changes this
+  for (int i = 0; i < 9; ++i) put(mapping.h(i / 3, i % 3)), put(mapping.h_inv(i / 3, i % 3));
+  const Distortion& k = mapping.distortion;
+  for (double v : {k.k1, k.k2, k.p1, k.p2}) put(v);
+  for (int v : {mapping.projector.w, mapping.projector.h, mapping.camera.w, mapping.camera.h}) put(v);
+  for (double v : {psf.sigma_px, psf.growth, psf.halo_weight, psf.halo_sigma_px, defocus_px}) put(v);
+  return io::hash_bytes(d);
+}
+
+template <class T>
+void append(std::string& out, const T* data, std::size_t n) {
+  out.append(reinterpret_cast<const char*>(data), n * sizeof(T));
+}
+
+template <class T>
+bool take(std::ifstream& in, T* data, std::size_t n) {
+  return bool(in.read(reinterpret_cast<char*>(data), std::streamsize(n * sizeof(T))));
+}
+
+}  // namespace
+
+CameraOptics CameraOptics::cached(const Mapping& mapping, const Psf& psf, double defocus_px,
+                                  const std::filesystem::path& cache_dir) {
+  if (cache_dir.empty()) return CameraOptics(mapping, psf, defocus_px);
+  const std::string key = optics_key(mapping, psf, defocus_px);
+  const std::filesystem::path path = cache_dir / ("optics-" + key.substr(7, 16) + ".bin");
+  {
+    std::ifstream in(path, std::ios::binary);
+    char magic[8] = {}, stored[71] = {};
+    std::uint64_t n[6] = {};
+    if (in && take(in, magic, 8) && std::memcmp(magic, kOpticsMagic, 8) == 0 && take(in, stored, 71) &&
+        key.compare(0, 71, stored, 71) == 0 && take(in, n, 6)) {
+      CameraOptics o;
+      o.camera_ = {int(n[0]), int(n[1])};
+      o.projector_ = {int(n[2]), int(n[3])};
+      o.cells_per_pixel_ = int(n[4]);
+      const std::size_t pixels = std::size_t(o.camera_.w) * o.camera_.h;
+      if (o.camera_ == mapping.camera && o.projector_ == mapping.projector && n[5] < (std::uint64_t(1) << 34)) {
+        o.start_.resize(pixels + 1);
+        o.index_.resize(n[5]);
+        o.weight_.resize(n[5]);
+        if (take(in, o.start_.data(), o.start_.size()) && take(in, o.index_.data(), o.index_.size()) &&
+            take(in, o.weight_.data(), o.weight_.size()) && o.start_.back() == n[5] && in.peek() == EOF)
+          return o;
+      }
+    }
+  }
+  // Missing, from another model or damaged: build and (re)write it.
+  CameraOptics o(mapping, psf, defocus_px);
+  std::string bytes(kOpticsMagic, 8);
+  bytes += key.substr(0, 71);
+  const std::uint64_t n[6] = {std::uint64_t(o.camera_.w), std::uint64_t(o.camera_.h), std::uint64_t(o.projector_.w),
+                              std::uint64_t(o.projector_.h), std::uint64_t(o.cells_per_pixel_), o.index_.size()};
+  append(bytes, n, 6);
+  append(bytes, o.start_.data(), o.start_.size());
+  append(bytes, o.index_.data(), o.index_.size());
+  append(bytes, o.weight_.data(), o.weight_.size());
+  try {
+    std::filesystem::create_directories(cache_dir);
+    io::write_file_atomic(path, bytes);
+  } catch (const std::exception&) {
+    // Only a cache: a folder that cannot be written costs the next process the build again.
+  }
+  return o;
 }
 
 }  // namespace tl::camera

@@ -27,6 +27,7 @@
 
 #include <array>
 #include <cstdint>
+#include <filesystem>
 #include <opencv2/core.hpp>
 #include <span>
 #include <vector>
@@ -70,6 +71,14 @@ class CameraOptics {
   // Throws tl::Error for an invalid PSF or a negative defocus (sigma in projector pixels).
   CameraOptics(const Mapping& mapping, const Psf& psf, double defocus_px = 0);
 
+  // The same model through a cache folder: read from `cache_dir` when an earlier build of this
+  // mapping, PSF and defocus is there (the file is named by their hash and checked against
+  // it), else built and written there atomically (a folder that cannot be written is only not
+  // used). Bit-identical to building it. For the virtual rig, whose every capture process
+  // would otherwise spend most of its time here; an empty `cache_dir` just builds.
+  static CameraOptics cached(const Mapping& mapping, const Psf& psf, double defocus_px,
+                             const std::filesystem::path& cache_dir);
+
   // Radiance reaching each camera pixel (weighted by its response) from the light leaving
   // each projector pixel: CV_32FC3 projector resolution -> CV_32FC3 camera resolution.
   cv::Mat image(const cv::Mat& projector_radiance) const;
@@ -86,12 +95,15 @@ class CameraOptics {
     const std::size_t p = std::size_t(y) * camera_.w + x;
     return {index_.data() + start_[p], index_.data() + start_[p + 1]};
   }
+  bool operator==(const CameraOptics&) const = default;
   std::span<const float> pixel_weight(int x, int y) const {
     const std::size_t p = std::size_t(y) * camera_.w + x;
     return {weight_.data() + start_[p], weight_.data() + start_[p + 1]};
   }
 
  private:
+  CameraOptics() = default;
+
   Size camera_, projector_;
   int cells_per_pixel_ = 1;
   // Camera pixel p = y * camera.w + x owns entries [start_[p], start_[p + 1]).

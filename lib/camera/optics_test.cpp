@@ -2,7 +2,11 @@
 
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
+#include <string>
 
 namespace tl::camera {
 namespace {
@@ -97,6 +101,44 @@ TEST(Optics, FlatLightGivesAFlatImageAndALitPixelKeepsItsEnergy) {
     const cv::Scalar sum = cv::sum(optics.image(dot));
     EXPECT_NEAR(sum[1], s * s, 1e-5) << sigma;
   }
+}
+
+}  // namespace
+}  // namespace tl::camera
+
+namespace tl::camera {
+namespace {
+
+// The cache returns the model it was given, bit for bit; a file of another model or a damaged
+// one is rebuilt, never trusted.
+TEST(Optics, CachedModelIsTheBuiltOneAndADamagedCacheIsRebuilt) {
+  namespace fs = std::filesystem;
+  const fs::path dir = fs::temp_directory_path() / ("tl-optics-cache-" + std::to_string(::getpid()));
+  fs::remove_all(dir);
+  const cv::Matx33d h(1.7, 0.1, 3, -0.08, 1.6, 2, 1e-4, 0, 1);
+  Mapping map = pinhole(h, {40, 30}, {80, 64});
+  map.distortion.k1 = -0.05;
+  const Psf psf{0.5, 0.2, 0.08, 1.4};
+  const CameraOptics built(map, psf, 0.3);
+  const CameraOptics first = CameraOptics::cached(map, psf, 0.3, dir);
+  EXPECT_TRUE(first == built);
+  ASSERT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 1);
+  const fs::path file = fs::directory_iterator(dir)->path();
+  const auto size = fs::file_size(file);
+  const auto written = fs::last_write_time(file);
+  EXPECT_TRUE(CameraOptics::cached(map, psf, 0.3, dir) == built);
+  EXPECT_EQ(fs::last_write_time(file), written);  // read, not rebuilt
+  // Another PSF is another file.
+  const Psf other{0.6, 0.2, 0.08, 1.4};
+  EXPECT_TRUE(CameraOptics::cached(map, other, 0.3, dir) == CameraOptics(map, other, 0.3));
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 2);
+  // Truncated: rebuilt and rewritten whole.
+  fs::resize_file(file, size / 2);
+  EXPECT_TRUE(CameraOptics::cached(map, psf, 0.3, dir) == built);
+  EXPECT_EQ(fs::file_size(file), size);
+  // A folder that cannot be created only costs the build.
+  EXPECT_TRUE(CameraOptics::cached(map, psf, 0.3, file / "not-a-folder") == built);
+  fs::remove_all(dir);
 }
 
 }  // namespace

@@ -73,12 +73,12 @@ class VirtualProjector final : public acquire::Projector {
 
 }  // namespace
 
-VirtualRig::VirtualRig(const RigOptions& rig, std::uint64_t seed)
+VirtualRig::VirtualRig(const RigOptions& rig, std::uint64_t seed, const std::filesystem::path& optics_cache)
     : opt_(checked(rig)),
       seed_(seed),
       h_(opt_.homography()),
       h_inv_(normalised(h_.inv())),
-      optics_(opt_.mapping(), opt_.camera.psf()) {
+      optics_(camera::CameraOptics::cached(opt_.mapping(), opt_.camera.psf(), 0, optics_cache)) {
   const CameraOptions& cam = opt_.camera;
   const ProjectorOptions& proj = opt_.projector;
 
@@ -492,9 +492,10 @@ cv::Mat flat_fielded_radiance(const VirtualRig& rig, double min_relative) {
   return out;
 }
 
-VirtualDevices make_virtual_devices(const RigOptions& rig, std::uint64_t seed) {
+VirtualDevices make_virtual_devices(const RigOptions& rig, std::uint64_t seed,
+                                    const std::filesystem::path& optics_cache) {
   VirtualDevices d;
-  d.rig = std::make_shared<VirtualRig>(rig, seed);
+  d.rig = std::make_shared<VirtualRig>(rig, seed, optics_cache);
   d.camera = std::make_shared<VirtualCamera>(d.rig);
   d.projector = std::make_shared<VirtualProjector>(d.rig);
   return d;

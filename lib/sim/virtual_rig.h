@@ -17,6 +17,7 @@
 // Use from one thread at a time or many: every call takes the rig's lock.
 
 #include <cstdint>
+#include <filesystem>
 #include <memory>
 #include <mutex>
 #include <opencv2/core.hpp>
@@ -36,8 +37,10 @@ class VirtualRig {
   // Builds the rig's fixed parts (per-pixel gain, vignetting, the optics weights: about 2.5 s
   // and 90 MB for the paper's rig, 0.2 s for the small one). Throws tl::Error when the
   // description is invalid, its camera or projector is not virtual, or its sample scene's
-  // responses cannot be read or do not fit the projector and geometry.roi.
-  VirtualRig(const RigOptions& rig, std::uint64_t seed);
+  // responses cannot be read or do not fit the projector and geometry.roi. `optics_cache`: a
+  // folder where the optics weights are kept between processes (CameraOptics::cached; empty:
+  // built every time).
+  VirtualRig(const RigOptions& rig, std::uint64_t seed, const std::filesystem::path& optics_cache = {});
   ~VirtualRig();
   VirtualRig(const VirtualRig&) = delete;
   VirtualRig& operator=(const VirtualRig&) = delete;
@@ -169,6 +172,7 @@ struct VirtualDevices {
 };
 
 // Throws what VirtualRig's constructor throws.
-VirtualDevices make_virtual_devices(const RigOptions& rig, std::uint64_t seed);
+VirtualDevices make_virtual_devices(const RigOptions& rig, std::uint64_t seed,
+                                    const std::filesystem::path& optics_cache = {});
 
 }  // namespace tl::sim

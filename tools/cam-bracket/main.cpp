@@ -49,7 +49,7 @@ struct RigDevices {
 // A virtual camera needs the virtual projector (it renders what that projector shows) and the
 // reverse; `seed` seeds the virtual rig's noise, `aravis` applies to an Aravis camera only.
 RigDevices open_rig_devices(const sim::RigOptions& rig, std::uint64_t seed,
-                            const acquire::AravisOptions& aravis) {
+                            const acquire::AravisOptions& aravis, const fs::path& optics_cache) {
   const bool virtual_camera = rig.camera.kind == sim::CameraKind::kVirtual;
   const bool virtual_projector = rig.projector.kind == sim::ProjectorKind::kVirtual;
   if (virtual_camera != virtual_projector)
@@ -59,7 +59,7 @@ RigDevices open_rig_devices(const sim::RigOptions& rig, std::uint64_t seed,
         "the virtual camera only sees the virtual projector: make both virtual, or neither");
   RigDevices d;
   if (virtual_camera) {
-    sim::VirtualDevices v = sim::make_virtual_devices(rig, seed);
+    sim::VirtualDevices v = sim::make_virtual_devices(rig, seed, optics_cache);
     d.camera = v.camera;
     d.projector = v.projector;
     d.virtual_rig = v.rig;
@@ -120,6 +120,11 @@ int main(int argc, char** argv) {
   tool.option("--truth", truth,
               "Virtual rig only: ground-truth responses.h5 of the sample "
               "(rig-sim truth), instead of the rig file's");
+  fs::path optics_cache;
+  tool.option("--optics-cache", optics_cache,
+              "Virtual rig only: a folder where the virtual camera's optics weights are kept for the "
+              "next capture (the simulation's largest cost; the captures are identical with or "
+              "without it)");
   tool.option("--capture", capture, "Index of a repeated capture of one pattern (noise stream)", 0,
               1 << 30);
   tool.option("--shortest", b.shortest_s, "Shortest exposure, s (0: one refresh period)");
@@ -155,9 +160,9 @@ int main(int argc, char** argv) {
         load_pattern(patterns_path.parent_path(), pattern, rig.projector.resolution);
 
     RigDevices dev =
-        open_rig_devices(rig, capture_seed(tool.standard().seed, pattern_id, capture), arv);
-    if ((!scene.empty() || !truth.empty()) && !dev.virtual_rig)
-      throw UsageError("--scene and --truth apply to the virtual rig only",
+        open_rig_devices(rig, capture_seed(tool.standard().seed, pattern_id, capture), arv, optics_cache);
+    if ((!scene.empty() || !truth.empty() || !optics_cache.empty()) && !dev.virtual_rig)
+      throw UsageError("--scene, --truth and --optics-cache apply to the virtual rig only",
                        "for real hardware, put the white cover on or take it off by hand");
     if (!truth.empty()) dev.virtual_rig->set_responses(truth);
     if (!scene.empty()) dev.virtual_rig->set_scene(sim::parse_scene_kind(scene));
