@@ -11,7 +11,7 @@ JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 DEMO_OUT ?= out/demo
 
-.PHONY: all deps build test test-asan bench results demo format clean
+.PHONY: all deps build test test-asan bench results performance demo format clean
 
 all: build
 
@@ -41,6 +41,14 @@ bench: build
 # quick run).
 results: bench
 	$(MAKE) -f scripts/results.mk BUILD=$(BUILD)
+
+# docs/performance.md: examples/marble-paper (the marble at the papers' 128 x 128 points, K = 39)
+# from nothing, then its re-runs, every stage's time, memory and bytes (scripts/performance.py;
+# hours on two cores; it empties PERFORMANCE_OUT first).
+PERFORMANCE_OUT ?= out/marble-paper
+performance: build
+	/usr/bin/python3 scripts/performance.py --out $(PERFORMANCE_OUT) --bin $(abspath $(BUILD))/bin \
+	  --jobs $(JOBS) -o docs/performance.md
 
 # The main job: the marble example end to end on the virtual rig (examples/marble/Makefile:
 # ground truth, calibration and acquisition captures, HDR, demosaic, homography, responses,

@@ -63,6 +63,10 @@ SVDGA_ALGORITHM ?= sga
 SVDGA_POPULATION ?= 30
 SVDGA_GENERATIONS ?= 30
 SVDGA_STALL ?= 8
+# The search's fitness on a seeded subsample of FITNESS_ROWS points (0: all) and the local
+# refinement's evaluations; the final model uses every point.
+SVDGA_FITNESS_ROWS ?= 0
+SVDGA_REFINE ?= 60
 # Textures in half precision (export-textures --half): yes or no.
 TEXTURES_HALF ?= yes
 # A projector-space image to relight the measured and the modelled sample with (PNG/EXR).
@@ -74,7 +78,7 @@ NATURAL_IMAGE ?= $(TL_ROOT)/examples/projections/astronaut.png
 cluster_params = {"clusters": $(CLUSTERS), "kernel": "$(CLUSTER_KERNEL)", "eps": $(CLUSTER_EPS), "seed": $(SEED)}
 nmf_params = {"terms": $(TERMS), "scheme": "$(NMF_SCHEME)", "iterations": $(NMF_ITERATIONS), "tolerance": $(NMF_TOLERANCE), "eps": $(NMF_EPS), "seed": $(SEED)}
 knmf_params = {"iterations": $(KNMF_ITERATIONS), "start-iterations": $(KNMF_START_ITERATIONS), "tolerance": $(KNMF_TOLERANCE), "alpha": $(KNMF_ALPHA), "balance": "$(KNMF_BALANCE)", "eps": $(NMF_EPS), "seed": $(SEED)}
-svdga_params = {"terms": $(SVDGA_TERMS), "transform": $(if $(filter no,$(SVDGA_SEARCH)),0,$(SVDGA_TRANSFORM)), "algorithm": "$(SVDGA_ALGORITHM)", "population": $(SVDGA_POPULATION), "generations": $(SVDGA_GENERATIONS), "stall": $(SVDGA_STALL), "seed": $(SEED)}
+svdga_params = {"terms": $(SVDGA_TERMS), "transform": $(if $(filter no,$(SVDGA_SEARCH)),0,$(SVDGA_TRANSFORM)), "algorithm": "$(SVDGA_ALGORITHM)", "population": $(SVDGA_POPULATION), "generations": $(SVDGA_GENERATIONS), "stall": $(SVDGA_STALL), "fitness-rows": $(SVDGA_FITNESS_ROWS), "refine": $(SVDGA_REFINE), "seed": $(SEED)}
 $(foreach step,cluster nmf knmf svdga,$(call keep-params,$(step)))
 
 # Every model is evaluated, relit and reported; the TEXTURED ones also become textures
