@@ -22,6 +22,15 @@ namespace fs = std::filesystem;
 using fixture::Scene;
 using fixture::SceneOptions;
 
+// The inversion as the tool runs it on this scene: its K, the rig's true PSF and mosaic.
+ExtractOptions true_model(const Scene& s, int kernel_size) {
+  ExtractOptions opt;
+  opt.kernel_size = kernel_size;
+  opt.psf = s.rig.camera.psf();
+  opt.cfa = s.rig.camera.cfa;
+  return opt;
+}
+
 // A 64 x 64 sample of `material` at projector (96, 64) of small.json (rotated 3 degrees,
 // scale 1.1, tilted; noise, gain and vignetting on), K = 15, spacing 15; `scale` replaces the
 // rig's (with a camera large enough to see the projector).
@@ -42,10 +51,7 @@ Figures extract(const std::string& material, double scale = 0) {
     };
   Scene s;
   fixture::capture(so, s);
-  ExtractOptions opt;
-  opt.kernel_size = 15;
-  opt.psf = s.rig.camera.psf();
-  opt.cfa = s.rig.camera.cfa;
+  ExtractOptions opt = true_model(s, 15);
   Figures f;
   f.inverted = fixture::extract_and_compare(s, opt, &f.stats);
   const Comparison& c = f.inverted;
@@ -127,10 +133,7 @@ TEST(ExtractResponses, PatternSolverRefusesCoupledChannels) {
   so.kernel_size = so.spacing = 5;
   Scene s;
   fixture::capture(so, s);
-  ExtractOptions opt;
-  opt.kernel_size = 5;
-  opt.psf = s.rig.camera.psf();
-  opt.cfa = s.rig.camera.cfa;
+  ExtractOptions opt = true_model(s, 5);
   opt.solver = ExtractOptions::Solver::kPattern;
   try {
     fixture::extract_and_compare(s, opt);
