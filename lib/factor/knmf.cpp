@@ -9,19 +9,14 @@
 
 #include "factor/cd.h"
 #include "util/denormals.h"
+#include "util/clones.h"
 #include "util/error.h"
 
 namespace tl::factor {
 namespace {
 
-// The loops of the solves and of the error are built for AVX2 as well as the baseline, and the
-// CPU's best is chosen at load time (GCC's function multiversioning): the library is not built
-// for one CPU (-march=native is an option, TL_NATIVE).
-#if defined(__x86_64__) && !defined(TL_NO_CLONES)
-#define KNMF_CLONES __attribute__((target_clones("arch=haswell", "default")))
-#else
-#define KNMF_CLONES
-#endif
+// The loops of the solves and of the error are built for AVX2 as well as the baseline
+// (util/clones.h).
 
 // The state of one fit: the responses in planar form, the kernels, and the factors, all per
 // channel. H is held transposed (exit point major) so that a point's terms are contiguous.
@@ -128,7 +123,7 @@ class Engine {
   }
 
   // E of channel c; adds each point's squared error and norm to err2() and ref2().
-  KNMF_CLONES double measure(int c) {
+  TL_CLONES double measure(int c) {
     const std::size_t nt = N_ * T_;
     std::vector<double> e(N_, 0.0);
 #pragma omp parallel
@@ -266,7 +261,7 @@ class Engine {
   }
 
   // Row i of F: entries o in i's window, u = H_o .* V_d.
-  KNMF_CLONES void solve_f(int c) {
+  TL_CLONES void solve_f(int c) {
     const std::size_t nt = N_ * T_;
 #pragma omp parallel
     {
@@ -294,7 +289,7 @@ class Engine {
   }
 
   // Column o of H: entries i whose window holds o (d = o - i), u = F_i .* V_d.
-  KNMF_CLONES void solve_h(int c) {
+  TL_CLONES void solve_h(int c) {
     const std::size_t nt = N_ * T_;
 #pragma omp parallel
     {
@@ -325,7 +320,7 @@ class Engine {
   }
 
   // V at offset d: entries i with i + d inside the grid, u = F_i .* H_{i+d}.
-  KNMF_CLONES void solve_v(int c) {
+  TL_CLONES void solve_v(int c) {
     const std::size_t nt = N_ * T_;
 #pragma omp parallel
     {

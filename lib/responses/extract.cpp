@@ -12,6 +12,7 @@
 #include <optional>
 
 #include "camera/optics.h"
+#include "util/clones.h"
 #include "util/error.h"
 
 namespace tl::responses {
@@ -415,6 +416,41 @@ class Inverter {
 // response is x over its K x K window. Written here, not taken from a library, only in how the
 // rows are chosen; the factorisation is Eigen's. (CHOLMOD's supernodal factor would solve
 // several right-hand sides at BLAS-3 speed, at the cost of a dependency; not needed so far.)
+// Patterns solved together by the pattern solver: the factors are read once per batch.
+constexpr std::size_t kPatternBatch = 32;
+
+// y := L^-T L^-1 y for w right-hand sides at once, y[i * w + k] the k-th one's value of unknown
+// i; L lower triangular in compressed columns (outer, inner, value), each column's diagonal
+// first. One pass over L per direction serves the w columns (the rows i and j of a step are
+// distinct, so the inner loops vectorise).
+TL_CLONES void cholesky_solves(const int* outer, const int* inner, const double* value, Eigen::Index n,
+                               Eigen::Index w, double* y) {
+  for (Eigen::Index j = 0; j < n; ++j) {  // L z = y
+    double* yj = y + j * w;
+    const double d = 1.0 / value[outer[j]];
+#pragma omp simd
+    for (Eigen::Index k = 0; k < w; ++k) yj[k] *= d;
+    for (int p = outer[j] + 1; p < outer[j + 1]; ++p) {
+      double* yi = y + Eigen::Index(inner[p]) * w;
+      const double v = value[p];
+#pragma omp simd
+      for (Eigen::Index k = 0; k < w; ++k) yi[k] -= v * yj[k];
+    }
+  }
+  for (Eigen::Index j = n - 1; j >= 0; --j) {  // L^T x = z
+    double* yj = y + j * w;
+    for (int p = outer[j] + 1; p < outer[j + 1]; ++p) {
+      const double* yi = y + Eigen::Index(inner[p]) * w;
+      const double v = value[p];
+#pragma omp simd
+      for (Eigen::Index k = 0; k < w; ++k) yj[k] -= v * yi[k];
+    }
+    const double d = 1.0 / value[outer[j]];
+#pragma omp simd
+    for (Eigen::Index k = 0; k < w; ++k) yj[k] *= d;
+  }
+}
+
 class PatternSolver {
  public:
   PatternSolver(const geometry::Calibration& cal, const ExtractOptions& opt, Rect roi, const Inverter& inv)
@@ -478,8 +514,11 @@ class PatternSolver {
         throw Error("the camera model's normal matrix could not be factored (" + std::to_string(unknowns) +
                         " unknowns)",
                     "check the homography and --psf, or use --solver window");
-      // Non-zeros of L: the column pointers of the factor.
       const auto& l = rs->llt.matrixL().nestedExpression();
+      for (Eigen::Index j = 0; j < l.cols(); ++j)  // solve_in_place relies on it
+        if (l.outerIndexPtr()[j] == l.outerIndexPtr()[j + 1] || l.innerIndexPtr()[l.outerIndexPtr()[j]] != j)
+          throw Error("the Cholesky factor does not store its diagonal first in column " + std::to_string(j),
+                      "use --solver window");
       factor_nonzeros_ += std::size_t(l.nonZeros());
       sets_[k] = std::move(rs);
     }
@@ -489,36 +528,43 @@ class PatternSolver {
   std::size_t factor_nonzeros() const { return factor_nonzeros_; }
   double factor_seconds() const { return factor_seconds_; }
 
-  // The exit radiance over the unknowns, x[c][(y - y0) * w + (x - x0)], of one pattern's image,
-  // and its fit's relative residual ||A x - b|| / ||b|| over every channel's rows.
+  // The exit radiance over the unknowns of a batch of patterns' images: x[c](u, i) for unknown
+  // u = (y - y0) * w + (x - x0) and image i, and each image's fit residual ||A x - b|| / ||b||
+  // over every channel's rows.
+  using Batch = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   struct Solution {
-    std::array<Eigen::VectorXd, 3> x;
-    double residual = 0;
+    std::array<Batch, 3> x;
+    std::vector<double> residual;
   };
-  Solution solve(const exr::Image& img) const {
+  Solution solve(const std::vector<const exr::Image*>& images) const {
+    const Eigen::Index n = Eigen::Index(images.size());
     Solution s;
-    double num[3] = {0, 0, 0}, den[3] = {0, 0, 0};
-    // The channels are independent; the factors are shared read-only.
-#pragma omp parallel for schedule(static, 1)
+    Eigen::ArrayXXd num = Eigen::ArrayXXd::Zero(3, n), den = Eigen::ArrayXXd::Zero(3, n);
     for (int c = 0; c < 3; ++c) {
       const RowSet& rs = *sets_[set_of_[c]];
-      Eigen::VectorXd b(Eigen::Index(rs.pixels.size()));
-      for (std::size_t r = 0; r < rs.pixels.size(); ++r)
-        b[Eigen::Index(r)] = img.at(rs.pixels[r].x, rs.pixels[r].y, c) * opt_.white_balance[c];
-      s.x[c] = rs.llt.solve(rs.a.transpose() * b);
-      num[c] = (rs.a * s.x[c] - b).squaredNorm();
-      den[c] = b.squaredNorm();
+      Eigen::MatrixXd b(Eigen::Index(rs.pixels.size()), n);
+      for (Eigen::Index i = 0; i < n; ++i)
+        for (std::size_t r = 0; r < rs.pixels.size(); ++r)
+          b(Eigen::Index(r), i) = images[std::size_t(i)]->at(rs.pixels[r].x, rs.pixels[r].y, c) * opt_.white_balance[c];
+      s.x[c] = rs.a.transpose() * b;
+      solve_in_place(rs, s.x[c]);
+      const Eigen::MatrixXd r = rs.a * s.x[c] - b;
+      num.row(c) = r.colwise().squaredNorm().array();
+      den.row(c) = b.colwise().squaredNorm().array();
     }
-    const double n = num[0] + num[1] + num[2], d = den[0] + den[1] + den[2];
-    s.residual = d > 0 ? std::sqrt(n / d) : 0;
+    s.residual.resize(images.size());
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double d = den.col(i).sum();
+      s.residual[std::size_t(i)] = d > 0 ? std::sqrt(num.col(i).sum() / d) : 0;
+    }
     return s;
   }
 
   // Lit point (px, py)'s response from a pattern's solution: its K x K window, negative values
   // (noise) clipped; a channel fitted to the demosaiced image is scaled to the resampled
   // window's sum (keep_energy, as the window solver does).
-  void response(const exr::Image& img, const camera::Mapping& map, const Solution& s, int px, int py,
-                float* out) const {
+  void response(const exr::Image& img, const camera::Mapping& map, const Solution& s, Eigen::Index image, int px,
+                int py, float* out) const {
     const int k = opt_.kernel_size, half = k / 2;
     double scale[3] = {1, 1, 1};
     if (opt_.keep_energy && !(dense_[0] && dense_[1] && dense_[2])) {
@@ -529,7 +575,7 @@ class PatternSolver {
         double fit = 0, ref = 0;
         for (int dy = -half; dy <= half; ++dy)
           for (int dx = -half; dx <= half; ++dx) {
-            fit += std::max(0.0, s.x[c][index(px + dx, py + dy)]);
+            fit += std::max(0.0, s.x[c](index(px + dx, py + dy), image));
             ref += resampled[(std::size_t(dy + half) * k + (dx + half)) * 3 + c];
           }
         if (fit > 0 && ref > 0) scale[c] = ref / fit;
@@ -539,10 +585,39 @@ class PatternSolver {
       for (int dx = -half; dx <= half; ++dx)
         for (int c = 0; c < 3; ++c)
           // Noise makes dark exit pixels slightly negative; Rd is not, and readers refuse it.
-          out[window_index(k, dx, dy, c)] = float(std::max(0.0, scale[c] * s.x[c][index(px + dx, py + dy)]));
+          out[window_index(k, dx, dy, c)] = float(std::max(0.0, scale[c] * s.x[c](index(px + dx, py + dy), image)));
   }
 
  private:
+  struct RowSet;
+  // x := N^-1 x for every column of x, N = P^T L L^T P the row set's factor. Eigen's triangular
+  // solves take one right-hand side at a time and read all of L for each; here one pass over L
+  // per direction updates every column (a row of x is one unknown's values, contiguous), which
+  // is what makes solving a batch of patterns cheaper than solving them one by one. Column
+  // blocks go to the threads; each column sees the same operations in the same order whatever
+  // their number.
+  static void solve_in_place(const RowSet& rs, Batch& x) {
+    const auto& l = rs.llt.matrixL().nestedExpression();  // column-major, lower, diagonal first
+    const Eigen::Index n = l.cols(), cols = x.cols();
+    const auto& perm = rs.llt.permutationP().indices();  // row i of x is row perm[i] of P x
+    const int* outer = l.outerIndexPtr();
+    const int* inner = l.innerIndexPtr();
+    const double* value = l.valuePtr();
+    const int threads = std::max(1, std::min<int>(omp_get_max_threads(), int((cols + 3) / 4)));
+#pragma omp parallel num_threads(threads)
+    {
+      const int t = omp_get_thread_num(), nt = omp_get_num_threads();
+      const Eigen::Index c0 = cols * t / nt, w = cols * (t + 1) / nt - c0;
+      // This thread's columns, permuted, w values per unknown.
+      std::vector<double> y(std::size_t(n * w));
+      for (Eigen::Index i = 0; i < n; ++i)
+        for (Eigen::Index k = 0; k < w; ++k) y[std::size_t(perm[i] * w + k)] = x(i, c0 + k);
+      cholesky_solves(outer, inner, value, n, w, y.data());
+      for (Eigen::Index i = 0; i < n; ++i)
+        for (Eigen::Index k = 0; k < w; ++k) x(i, c0 + k) = y[std::size_t(perm[i] * w + k)];
+    }
+  }
+
   struct RowSet {
     std::vector<cv::Point> pixels;  // camera pixel of each row
     Eigen::SparseMatrix<double, Eigen::RowMajor> a;
@@ -682,9 +757,8 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
     if (opt.solver == ExtractOptions::Solver::kPattern && inverter->coupled())
       throw Error("the pattern solver cannot tie sparse red and blue to green: the coupling's weights differ "
                   "from point to point",
-                  "use --solver window (or auto), or --coupling 0");
-    if (opt.solver == ExtractOptions::Solver::kPattern ||
-        (opt.solver == ExtractOptions::Solver::kAuto && !inverter->coupled())) {
+                  "use --solver window, or --coupling 0");
+    if (opt.solver == ExtractOptions::Solver::kPattern) {
       pattern.emplace(cal, opt, roi, *inverter);
       stats.factor_nonzeros = pattern->factor_nonzeros();
       stats.factor_seconds = pattern->factor_seconds();
@@ -709,16 +783,23 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
       std::vector<std::uint8_t> valid(n * std::size_t(roi.w), 0);
       std::vector<SolveResult> solved(inverter ? n * std::size_t(roi.w) : 0);
       ++stats.chunks;
-      for (int k : members) {
-        const auto& p = set.patterns[std::size_t(k)];
-        const exr::Image img = source(p);
-        check_image(img, cal, p.id);
-        ++stats.images_read;
-        // Points are independent (each writes its own window and record): the result does
-        // not depend on the thread count.
-        const long points = long(n) * p.count_x;
-        if (pattern) {
-          const PatternSolver::Solution sol = pattern->solve(img);
+      // The pattern solver takes its images in batches (one pass over its factors per batch).
+      for (std::size_t b0 = 0; pattern && b0 < members.size(); b0 += kPatternBatch) {
+        const std::size_t count = std::min(kPatternBatch, members.size() - b0);
+        std::vector<exr::Image> imgs;
+        std::vector<const exr::Image*> ptrs;
+        imgs.reserve(count);
+        for (std::size_t b = 0; b < count; ++b) {
+          const auto& p = set.patterns[std::size_t(members[b0 + b])];
+          imgs.push_back(source(p));
+          check_image(imgs.back(), cal, p.id);
+          ++stats.images_read;
+        }
+        for (const auto& img : imgs) ptrs.push_back(&img);
+        const PatternSolver::Solution sol = pattern->solve(ptrs);
+        for (std::size_t b = 0; b < count; ++b) {
+          const auto& p = set.patterns[std::size_t(members[b0 + b])];
+          const long points = long(n) * p.count_x;
 #pragma omp parallel for schedule(dynamic, 4)
           for (long t = 0; t < points; ++t) {
             const std::size_t r = std::size_t(t / p.count_x);
@@ -726,16 +807,24 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
             if (!roi.contains(px, py)) continue;
             const std::size_t col = std::size_t(px - roi.x);
             float* dst = buf.data() + r * row_floats + col * window;
-            if (window_seen(cal, img, px, py, opt.kernel_size / 2)) {
-              pattern->response(img, cal, sol, px, py, dst);
+            if (window_seen(cal, imgs[b], px, py, opt.kernel_size / 2)) {
+              pattern->response(imgs[b], cal, sol, Eigen::Index(b), px, py, dst);
               valid[r * roi.w + col] = 1;
-              solved[r * roi.w + col].residual = sol.residual;
+              solved[r * roi.w + col].residual = sol.residual[b];
             } else {
               std::fill(dst, dst + window, 0.0f);
             }
           }
-          continue;
         }
+      }
+      for (std::size_t m = 0; !pattern && m < members.size(); ++m) {
+        const auto& p = set.patterns[std::size_t(members[m])];
+        const exr::Image img = source(p);
+        check_image(img, cal, p.id);
+        ++stats.images_read;
+        // Points are independent (each writes its own window and record): the result does
+        // not depend on the thread count.
+        const long points = long(n) * p.count_x;
 #pragma omp parallel
         {
           Scratch scratch;

@@ -59,7 +59,8 @@
 // Memory: grid pattern (ox, oy) lights the points (ox + i S, oy + j S), so the S patterns
 // sharing oy fill exactly the output rows oy, oy + S, ...; those rows are buffered (in chunks
 // that fit the budget; a chunk re-reads its S images) and written when their patterns are done.
-// So in flight: one image and at most `memory_budget` bytes of rows.
+// So in flight: one image (the pattern solver: a batch of 32, and its factors) and at most
+// `memory_budget` bytes of rows.
 
 #include <array>
 #include <cstddef>
@@ -116,15 +117,16 @@ struct ExtractOptions {
   // Scale each channel sparser than native_density (fitted to the demosaiced image, or tied
   // by the coupling) to the resampled response's sum (its energy).
   bool keep_energy = true;
-  // How the inversion is solved. kPattern: all points of a grid pattern at once, on one
-  // normal matrix per channel over the whole ROI (and a margin of K/2 + m pixels), factored
-  // once by sparse Cholesky: every camera pixel that sees the ROI is data, the neighbouring
-  // lit points' tails are unknowns of their own windows, and a pattern costs two triangular
-  // solves per channel. kWindow: each point alone by CG(LS) on its window and ring (below).
-  // The coupling's rho_c differ per point, so a coupled inversion is solved per window;
-  // kAuto takes kPattern whenever the channels are not coupled.
-  enum class Solver { kAuto, kWindow, kPattern };
-  Solver solver = Solver::kAuto;
+  // How the inversion is solved. kWindow: each point alone by CG(LS) on its window and ring
+  // (below). kPattern: all points of a grid pattern at once, on one normal matrix per channel
+  // over the whole ROI (and a margin of K/2 + m pixels), factored once by sparse Cholesky:
+  // every camera pixel that sees the ROI is data, the neighbouring lit points' tails are
+  // unknowns of their own windows, and a batch of patterns costs two passes over the factors.
+  // Faster on small ROIs, slower at the papers' 128 x 128 (the factors' fill grows faster than
+  // the points; docs/extract.md). The coupling's rho_c differ per point, so a coupled
+  // inversion is solved per window only.
+  enum class Solver { kWindow, kPattern };
+  Solver solver = Solver::kWindow;
   int margin = 2;            // m: ring of unknowns around the window, projector pixels
   // lambda relative to mean(diag(A^T A)); negative: kTikhonovSparse where a channel is sparser
   // than native_density (the prior fills in what the mosaic leaves open), kTikhonovDense where

@@ -36,11 +36,12 @@ ExtractOptions true_model(const Scene& s, int kernel_size) {
 // rig's (with a camera large enough to see the projector).
 struct Figures {
   Comparison inverted, resampled;
-  Comparison window;  // the per-window solver where the default solved by pattern
+  Comparison window;  // the window solver at the sparse weight, where `solver` was kPattern
   ExtractStats stats;
 };
 
-Figures extract(const std::string& material, double scale = 0) {
+Figures extract(const std::string& material, double scale = 0,
+                ExtractOptions::Solver solver = ExtractOptions::Solver::kWindow) {
   SceneOptions so;
   so.material = material;
   if (scale > 0)
@@ -52,6 +53,7 @@ Figures extract(const std::string& material, double scale = 0) {
   Scene s;
   fixture::capture(so, s);
   ExtractOptions opt = true_model(s, 15);
+  opt.solver = solver;
   Figures f;
   f.inverted = fixture::extract_and_compare(s, opt, &f.stats);
   const Comparison& c = f.inverted;
@@ -112,12 +114,13 @@ TEST(ExtractResponses, Checker4ThroughTheVirtualRig) { expect_better("checker4")
 // Where the mosaic samples every channel densely enough (scale 2.5: 1.6 red samples per
 // unknown) the independent fit of each channel to its own samples reaches the target.
 TEST(ExtractResponses, MeetsTheTargetWhereTheMosaicSuffices) {
-  const Figures f = extract("marble", 2.5);
+  const Figures f = extract("marble", 2.5, ExtractOptions::Solver::kPattern);
   EXPECT_TRUE(f.stats.native[0] && f.stats.native[1] && f.stats.native[2]);
   EXPECT_LT(f.inverted.median, 0.03);
   EXPECT_LT(f.inverted.p95, 0.08);
-  // Every channel dense: solved by pattern, at least as well as per window at the sparse
-  // weight (the pattern solve is exact where CG stops at its tolerance, and sees every pixel).
+  // Every channel dense: the pattern solver at the dense weight does at least as well as the
+  // window solver at the sparse one (it is exact where CG stops at its tolerance, and sees
+  // every pixel).
   EXPECT_EQ(f.stats.solver, "pattern");
   EXPECT_DOUBLE_EQ(f.stats.tikhonov, kTikhonovDense);
   EXPECT_GT(f.stats.factor_nonzeros, 0u);
