@@ -6,7 +6,7 @@
 //     rig=small|default   material=marble|checker4|...   k=15 (spacing = K)   size=64
 //     psf=<rig's camera.psf_sigma_px, for the rig>   model_psf=<psf, for the inversion>
 //     scale=<rig's geometry.scale>   noise=0|1   cfa=1|0 (fit native samples)   native=1 (native_density)   energy=1|0 (keep_energy)   coupling=1[,0,...]   tikhonov=-1 (the default)[,1e-2,...]   margin=2   iterations=300
-//     methods=invert,resample   solver=window[,pattern] (the inversion's, each in turn)
+//     methods=invert,resample   solver=auto[,window,pattern] (the inversion's, each in turn)
 //     threads=<OpenMP default>   repeat=1
 //
 // The sample is placed at the rig's ROI corner (+16). Time per point is the wall time of
@@ -89,7 +89,7 @@ int main(int argc, char** argv) {
       for (std::string t; std::getline(weights, t, ',');) {
         std::stringstream couplings(get("coupling", "1"));
         for (std::string c; std::getline(couplings, c, ',');) {
-          std::stringstream solvers(get("solver", "window"));
+          std::stringstream solvers(get("solver", "auto"));
           for (std::string v; std::getline(solvers, v, ',');) {
             runs.push_back({method, t, c, v});
             if (method != "invert") break;
@@ -112,11 +112,11 @@ int main(int argc, char** argv) {
       opt.coupling = std::stod(coupling);
       opt.max_iterations = std::stoi(get("iterations", "300"));
       using Solver = tl::responses::ExtractOptions::Solver;
-      if (solver != "window" && solver != "pattern") {
-        std::fprintf(stderr, "bench_extract: solver is window or pattern, got %s\n", solver.c_str());
+      if (solver != "auto" && solver != "window" && solver != "pattern") {
+        std::fprintf(stderr, "bench_extract: solver is auto, window or pattern, got %s\n", solver.c_str());
         return 2;
       }
-      opt.solver = solver == "pattern" ? Solver::kPattern : Solver::kWindow;
+      opt.solver = solver == "pattern" ? Solver::kPattern : solver == "window" ? Solver::kWindow : Solver::kAuto;
       double best = 1e30;
       tl::responses::Comparison c;
       tl::responses::ExtractStats st;

@@ -35,9 +35,9 @@ COMPARE ?=
 # and the blur the calibration estimated (calib/homography.json, calib/psf.json). PSF_SIGMA
 # overrides the blur with a single Gaussian of that sigma in camera pixels (0: the pixel box).
 EXTRACT_METHOD ?= invert
-# How the inversion is solved (extract-responses --solver): window (each point alone) or pattern
-# (all points of a grid pattern at once; faster on small ROIs, docs/extract.md).
-EXTRACT_SOLVER ?= window
+# How the inversion is solved (extract-responses --solver): auto, pattern (all points of a grid
+# pattern at once) or window (each point alone); docs/extract.md.
+EXTRACT_SOLVER ?= auto
 PSF_SIGMA ?=
 EXTRACT_PSF := $(if $(PSF_SIGMA),,$(OUT)/calib/psf.json)
 # What the light a defocused projector spreads past the ROI's edge lands on (extract-responses

@@ -4,6 +4,8 @@ MATERIAL ?= $(EXAMPLE)/../materials/marble.json
 # The material's paper preset: 128 x 128 points at 0.2 mm, K = 39 (Peers et al.: 128 x 128 to
 # 277 x 277 points at K = 29 to 49).
 PRESET ?= paper
+# The preset's pitch, mm per projector pixel on the sample (responses.h5 records it).
+PIXEL_PITCH ?= 0.2
 RIG ?= $(EXAMPLE)/../rigs/paper.json
 PROJECTOR ?= 176x176
 # The grid in the middle of the projector, a margin of 24 pixels (more than K / 2) around it;

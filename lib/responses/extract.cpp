@@ -757,8 +757,9 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
     if (opt.solver == ExtractOptions::Solver::kPattern && inverter->coupled())
       throw Error("the pattern solver cannot tie sparse red and blue to green: the coupling's weights differ "
                   "from point to point",
-                  "use --solver window, or --coupling 0");
-    if (opt.solver == ExtractOptions::Solver::kPattern) {
+                  "use --solver window (or auto), or --coupling 0");
+    if (opt.solver == ExtractOptions::Solver::kPattern ||
+        (opt.solver == ExtractOptions::Solver::kAuto && !inverter->coupled())) {
       pattern.emplace(cal, opt, roi, *inverter);
       stats.factor_nonzeros = pattern->factor_nonzeros();
       stats.factor_seconds = pattern->factor_seconds();

@@ -122,11 +122,12 @@ struct ExtractOptions {
   // over the whole ROI (and a margin of K/2 + m pixels), factored once by sparse Cholesky:
   // every camera pixel that sees the ROI is data, the neighbouring lit points' tails are
   // unknowns of their own windows, and a batch of patterns costs two passes over the factors.
-  // Faster on small ROIs, slower at the papers' 128 x 128 (the factors' fill grows faster than
-  // the points; docs/extract.md). The coupling's rho_c differ per point, so a coupled
-  // inversion is solved per window only.
-  enum class Solver { kWindow, kPattern };
-  Solver solver = Solver::kWindow;
+  // 5.4x faster than kWindow per point on a 64 x 64 ROI, still faster at the papers' 128 x 128
+  // though its factors' fill grows faster than the points (docs/extract.md). The coupling's
+  // rho_c differ per point, so a coupled inversion is solved per window only; kAuto takes
+  // kPattern whenever the channels are not coupled.
+  enum class Solver { kAuto, kWindow, kPattern };
+  Solver solver = Solver::kAuto;
   int margin = 2;            // m: ring of unknowns around the window, projector pixels
   // lambda relative to mean(diag(A^T A)); negative: kTikhonovSparse where a channel is sparser
   // than native_density (the prior fills in what the mosaic leaves open), kTikhonovDense where

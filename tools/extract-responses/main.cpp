@@ -129,13 +129,13 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"sample", "nothing"}));
   tool.option("--cfa", cfa_text,
               "Mosaic layout the captures were demosaiced from (auto: their source_cfa attribute)");
-  std::string solver_text = "window";
+  std::string solver_text = "auto";
   tool.option("--solver", solver_text,
-              "How the inversion is solved: window (each point alone by conjugate gradients on "
-              "its window) or pattern (all points of a grid pattern at once, on normal matrices "
-              "factored once for the whole ROI: 5x faster on a 64 x 64 ROI, slower at 128 x 128; "
-              "not with sparse red and blue coupled to green)")
-      ->check(CLI::IsMember({"pattern", "window"}));
+              "How the inversion is solved: pattern (all points of a grid pattern at once, on "
+              "normal matrices factored once for the whole ROI: faster), window (each point alone "
+              "by conjugate gradients on its window), auto (pattern unless sparse red and blue "
+              "are coupled to green, which needs window)")
+      ->check(CLI::IsMember({"auto", "pattern", "window"}));
   tool.option("--tikhonov", opt.tikhonov,
               "Regularisation weight of the inversion, relative to the model's mean squared weight "
               "(negative: 0.01 where red or blue is sparser than one sample per unknown, 0.002 where "
@@ -177,7 +177,7 @@ int main(int argc, char** argv) {
     if (opt.kernel_size == 0) opt.kernel_size = default_kernel(set.spacing);
     opt.invert = method == "invert";
     using Solver = responses::ExtractOptions::Solver;
-    opt.solver = solver_text == "pattern" ? Solver::kPattern : Solver::kWindow;
+    opt.solver = solver_text == "pattern" ? Solver::kPattern : solver_text == "window" ? Solver::kWindow : Solver::kAuto;
     if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
     const std::vector<fs::path> images = grid_images(set, images_dir);
     if (cfa_text != "auto") {
