@@ -111,12 +111,7 @@ int main(int argc, char** argv) {
       opt.keep_energy = get("energy", "1") == "1";
       opt.coupling = std::stod(coupling);
       opt.max_iterations = std::stoi(get("iterations", "300"));
-      using Solver = tl::responses::ExtractOptions::Solver;
-      if (solver != "auto" && solver != "window" && solver != "pattern") {
-        std::fprintf(stderr, "bench_extract: solver is auto, window or pattern, got %s\n", solver.c_str());
-        return 2;
-      }
-      opt.solver = solver == "pattern" ? Solver::kPattern : solver == "window" ? Solver::kWindow : Solver::kAuto;
+      opt.solver = tl::responses::parse_solver(solver);
       double best = 1e30;
       tl::responses::Comparison c;
       tl::responses::ExtractStats st;

@@ -11,6 +11,7 @@
 #include "util/denormals.h"
 #include "util/clones.h"
 #include "util/error.h"
+#include "util/load.h"
 
 namespace tl::factor {
 namespace {
@@ -30,6 +31,7 @@ class Engine {
         K_(info_.kernel_size),
         rad_(K_ / 2),
         T_(start.terms),
+        P_((T_ + kLanes - 1) / kLanes * kLanes),
         N_(std::size_t(W_) * Hh_),
         KK_(info_.window()),
         labels_(k.labels),
@@ -94,24 +96,28 @@ class Engine {
             }
         point_w_[p] = n2 > 0 ? float(1.0 / n2) : 0.0f;
       }
-    const std::size_t nt = N_ * T_;
-    F_ = start.F;
-    Ht_.resize(3 * nt);
+    const std::size_t nt = N_ * T_, np = N_ * P_;
+    F_.assign(3 * np, 0.0f);
+    Ht_.assign(3 * np, 0.0f);
+    V_.assign(3 * KK_ * P_, 0.0f);
     for (int c = 0; c < 3; ++c)
-      for (int t = 0; t < T_; ++t)
-        for (std::size_t o = 0; o < N_; ++o)
-          Ht_[c * nt + o * T_ + t] = start.H[c * nt + std::size_t(t) * N_ + o];
-    V_.assign(3 * KK_ * T_, 1.0f);  // [c][d][t]: Peers' model
+      for (int t = 0; t < T_; ++t) {
+        for (std::size_t p = 0; p < N_; ++p) {
+          F_[c * np + p * P_ + t] = start.F[c * nt + p * T_ + t];
+          Ht_[c * np + p * P_ + t] = start.H[c * nt + std::size_t(t) * N_ + p];
+        }
+        for (std::size_t d = 0; d < KK_; ++d) V_[(c * KK_ + d) * P_ + t] = 1.0f;  // Peers' model
+      }
     err2_.resize(N_);
     ref2_.resize(N_);
     scratch_.resize(std::max(1, omp_get_max_threads()));
     const std::size_t most = std::max(KK_, N_);  // entries of one small problem
     for (auto& s : scratch_) {
-      s.u.resize(most * T_);
+      s.u.resize(most * P_);
       s.rows.resize(most);
       s.w.resize(most);
       s.gram.resize(std::size_t(T_) * T_);
-      s.b.resize(T_);
+      s.b.resize(P_);
     }
   }
 
@@ -123,43 +129,14 @@ class Engine {
   }
 
   // E of channel c; adds each point's squared error and norm to err2() and ref2().
-  TL_CLONES double measure(int c) {
-    const std::size_t nt = N_ * T_;
+  double measure(int c) {
     std::vector<double> e(N_, 0.0);
 #pragma omp parallel
     {
       const DenormalsAsZero daz;
 #pragma omp for schedule(static)
-      for (std::ptrdiff_t i = 0; i < std::ptrdiff_t(N_); ++i) {
-        if (!use_[i]) continue;
-        const int x = int(i % W_), y = int(i / W_);
-        const float* f = F_.data() + c * nt + std::size_t(i) * T_;
-        const float* g = kernel(c, i);
-        const float* ew = weights(err_w_, c, i);
-        const double pw = point_w_[i];
-        const float* R = data_.data() + (c * N_ + std::size_t(i)) * KK_;
-        double E = 0, s2 = 0, n2 = 0;
-        for (int dy = -rad_; dy <= rad_; ++dy) {
-          if (y + dy < 0 || y + dy >= Hh_) continue;
-          for (int dx = -rad_; dx <= rad_; ++dx) {
-            if (x + dx < 0 || x + dx >= W_) continue;
-            const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
-            const float* h = Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_;
-            const float* v = V_.data() + (c * KK_ + d) * T_;
-            float q = 0;
-#pragma omp simd reduction(+ : q)
-            for (int t = 0; t < T_; ++t) q += f[t] * h[t] * v[t];
-            q *= g[d];
-            const double diff = double(R[d]) - q;
-            E += diff * diff * ew[d] * pw;
-            s2 += diff * diff;
-            n2 += double(R[d]) * R[d];
-          }
-        }
-        e[i] = E;
-        err2_[i] += s2;
-        ref2_[i] += n2;
-      }
+      for (std::ptrdiff_t i = 0; i < std::ptrdiff_t(N_); ++i)
+        if (use_[i]) e[i] = measure_point(c, std::size_t(i));
     }
     double E = 0;
     for (double v : e) E += v;
@@ -171,25 +148,27 @@ class Engine {
     std::vector<float> F, H, V;
   };
   void save(int c, Factors& x) const {
-    const std::size_t nt = N_ * T_, vt = KK_ * T_;
+    const std::size_t nt = N_ * P_, vt = KK_ * P_;
     x.F.assign(F_.begin() + c * nt, F_.begin() + (c + 1) * nt);
     x.H.assign(Ht_.begin() + c * nt, Ht_.begin() + (c + 1) * nt);
     x.V.assign(V_.begin() + c * vt, V_.begin() + (c + 1) * vt);
   }
   void restore(int c, const Factors& x) {
-    std::ranges::copy(x.F, F_.begin() + c * N_ * T_);
-    std::ranges::copy(x.H, Ht_.begin() + c * N_ * T_);
-    std::ranges::copy(x.V, V_.begin() + c * KK_ * T_);
+    std::ranges::copy(x.F, F_.begin() + c * N_ * P_);
+    std::ranges::copy(x.H, Ht_.begin() + c * N_ * P_);
+    std::ranges::copy(x.V, V_.begin() + c * KK_ * P_);
   }
-  // Channel c's factors X := X + beta (X - prev), every entry at least cd::kFloor.
+  // Channel c's factors X := X + beta (X - prev), every entry at least cd::kFloor (the rows'
+  // padding stays 0).
   void extrapolate(int c, const Factors& prev, float beta) {
-    const auto step = [beta](float* x, const std::vector<float>& p) {
-      for (std::size_t j = 0; j < p.size(); ++j)
-        x[j] = std::max(cd::kFloor, x[j] + beta * (x[j] - p[j]));
+    const auto step = [this, beta](float* x, const std::vector<float>& p) {
+      for (std::size_t r = 0; r < p.size(); r += P_)
+        for (std::size_t j = r; j < r + T_; ++j)
+          x[j] = std::max(cd::kFloor, x[j] + beta * (x[j] - p[j]));
     };
-    step(F_.data() + c * N_ * T_, prev.F);
-    step(Ht_.data() + c * N_ * T_, prev.H);
-    step(V_.data() + c * KK_ * T_, prev.V);
+    step(F_.data() + c * N_ * P_, prev.F);
+    step(Ht_.data() + c * N_ * P_, prev.H);
+    step(V_.data() + c * KK_ * P_, prev.V);
   }
 
   void clear_stats() {
@@ -208,23 +187,25 @@ class Engine {
 
   // The factors in the file's layouts: F [3][N][T], H [3][T][N], V [3][T][K*K].
   void store(NmfModelData& m) const {
-    const std::size_t nt = N_ * T_;
-    m.F = F_;
+    const std::size_t nt = N_ * T_, np = N_ * P_;
+    m.F.resize(3 * nt);
     m.H.resize(3 * nt);
     for (int c = 0; c < 3; ++c)
-      for (std::size_t o = 0; o < N_; ++o)
-        for (int t = 0; t < T_; ++t)
-          m.H[c * nt + std::size_t(t) * N_ + o] = Ht_[c * nt + o * T_ + t];
+      for (std::size_t p = 0; p < N_; ++p)
+        for (int t = 0; t < T_; ++t) {
+          m.F[c * nt + p * T_ + t] = F_[c * np + p * P_ + t];
+          m.H[c * nt + std::size_t(t) * N_ + p] = Ht_[c * np + p * P_ + t];
+        }
     m.V.resize(3 * KK_ * T_);
     for (int c = 0; c < 3; ++c)
       for (std::size_t d = 0; d < KK_; ++d)
         for (int t = 0; t < T_; ++t)
-          m.V[(std::size_t(c) * T_ + t) * KK_ + d] = V_[(c * KK_ + d) * T_ + t];
+          m.V[(std::size_t(c) * T_ + t) * KK_ + d] = V_[(c * KK_ + d) * P_ + t];
   }
 
  private:
   struct Scratch {
-    std::vector<float> u;  // the entries' vectors, m x T
+    std::vector<float> u;  // the entries' vectors, m x P (the padding 0)
     std::vector<const float*> rows;
     std::vector<float> w, gram, b;
   };
@@ -245,107 +226,156 @@ class Engine {
   // Solves x (T floats) from the m entries gathered in s: A = sum w u u^T, b as gathered.
   void solve(Scratch& s, int m, float* x) const {
     if (m == 0) return;  // nothing constrains x
-    for (int j = 0; j < m; ++j) s.rows[j] = s.u.data() + std::size_t(j) * T_;
+    for (int j = 0; j < m; ++j) s.rows[j] = s.u.data() + std::size_t(j) * P_;
     gram_(s.rows.data(), s.w.data(), m, T_, s.gram.data());
     cd::nnls(s.gram.data(), s.b.data(), x, T_);
   }
 
   // Adds entry (u = a .* b, weight w, response value rv) to the problem in s.
   void add(Scratch& s, int& m, const float* a, const float* b, float w, float rv) const {
-    float* u = s.u.data() + std::size_t(m) * T_;
-    for (int t = 0; t < T_; ++t) {
-      u[t] = a[t] * b[t];
-      s.b[t] += rv * u[t];
-    }
+    float* __restrict u = s.u.data() + std::size_t(m) * P_;
+    float* __restrict sum = s.b.data();
+    for (int t0 = 0; t0 < P_; t0 += kLanes)
+#pragma omp simd
+      for (int t = t0; t < t0 + kLanes; ++t) {
+        u[t] = a[t] * b[t];
+        sum[t] += rv * u[t];
+      }
     s.w[m++] = w;
   }
 
-  // Row i of F: entries o in i's window, u = H_o .* V_d.
-  TL_CLONES void solve_f(int c) {
-    const std::size_t nt = N_ * T_;
-#pragma omp parallel
-    {
-      const DenormalsAsZero daz;
-      Scratch& s = scratch_[omp_get_thread_num()];
-#pragma omp for schedule(static)
-      for (std::ptrdiff_t i = 0; i < std::ptrdiff_t(N_); ++i) {
-        if (!use_[i]) continue;
-        const int x = int(i % W_), y = int(i / W_);
-        const float* R = data_.data() + (c * N_ + std::size_t(i)) * KK_;
-        std::fill(s.b.begin(), s.b.end(), 0.0f);
-        int m = 0;
-        for (int dy = -rad_; dy <= rad_; ++dy) {
-          if (y + dy < 0 || y + dy >= Hh_) continue;
-          for (int dx = -rad_; dx <= rad_; ++dx) {
-            if (x + dx < 0 || x + dx >= W_) continue;
-            const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
-            add_entry(s, m, c, i, d, Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_,
-                      V_.data() + (c * KK_ + d) * T_, R[d]);
-          }
-        }
-        solve(s, m, F_.data() + c * nt + std::size_t(i) * T_);
+  // The hot loops are per point, each in a function of its own built for AVX2 as well
+  // (util/clones.h): a function that holds an OpenMP region is not cloned where it matters,
+  // since the region's body is outlined and called by pointer, which reaches the baseline.
+
+  // sum_t f[t] h[t] v[t] over a padded row, summed lane-wise and then across the lanes in a
+  // fixed tree (a reduction clause leaves the last step to a scalar loop through memory).
+  float dot3(const float* __restrict f, const float* __restrict h,
+             const float* __restrict v) const {
+    float acc[kLanes] = {};
+    for (int t0 = 0; t0 < P_; t0 += kLanes)
+#pragma omp simd
+      for (int l = 0; l < kLanes; ++l) acc[l] += f[t0 + l] * h[t0 + l] * v[t0 + l];
+    return ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7]));
+  }
+
+  // Point i's weighted error (returned), and its squared error and norm (into err2_, ref2_).
+  TL_CLONES double measure_point(int c, std::size_t i) {
+    const std::size_t nt = N_ * P_;
+    const int x = int(i % W_), y = int(i / W_);
+    const float* __restrict f = F_.data() + c * nt + i * P_;
+    const float* g = kernel(c, i);
+    const float* ew = weights(err_w_, c, i);
+    const double pw = point_w_[i];
+    const float* R = data_.data() + (c * N_ + i) * KK_;
+    double E = 0, s2 = 0, n2 = 0;
+    for (int dy = -rad_; dy <= rad_; ++dy) {
+      if (y + dy < 0 || y + dy >= Hh_) continue;
+      for (int dx = -rad_; dx <= rad_; ++dx) {
+        if (x + dx < 0 || x + dx >= W_) continue;
+        const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
+        const float* __restrict h = Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * P_;
+        const float* __restrict v = V_.data() + (c * KK_ + d) * P_;
+        float q = dot3(f, h, v);
+        q *= g[d];
+        const double diff = double(R[d]) - q;
+        E += diff * diff * ew[d];
+        s2 += diff * diff;
+        n2 += double(R[d]) * R[d];
       }
     }
+    err2_[i] += s2;
+    ref2_[i] += n2;
+    return E * pw;
+  }
+
+  // Row i of F: entries o in i's window, u = H_o .* V_d.
+  TL_CLONES void solve_f_point(int c, std::size_t i, Scratch& s) {
+    const std::size_t nt = N_ * P_;
+    const int x = int(i % W_), y = int(i / W_);
+    const float* R = data_.data() + (c * N_ + i) * KK_;
+    std::fill(s.b.begin(), s.b.end(), 0.0f);
+    int m = 0;
+    for (int dy = -rad_; dy <= rad_; ++dy) {
+      if (y + dy < 0 || y + dy >= Hh_) continue;
+      for (int dx = -rad_; dx <= rad_; ++dx) {
+        if (x + dx < 0 || x + dx >= W_) continue;
+        const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
+        add_entry(s, m, c, i, d, Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * P_,
+                  V_.data() + (c * KK_ + d) * P_, R[d]);
+      }
+    }
+    solve(s, m, F_.data() + c * nt + i * P_);
   }
 
   // Column o of H: entries i whose window holds o (d = o - i), u = F_i .* V_d.
-  TL_CLONES void solve_h(int c) {
-    const std::size_t nt = N_ * T_;
-#pragma omp parallel
-    {
-      const DenormalsAsZero daz;
-      Scratch& s = scratch_[omp_get_thread_num()];
-#pragma omp for schedule(static)
-      for (std::ptrdiff_t o = 0; o < std::ptrdiff_t(N_); ++o) {
-        const int ox = int(o % W_), oy = int(o / W_);
-        const float* R = by_exit_.data() + (c * N_ + std::size_t(o)) * KK_;
-        std::fill(s.b.begin(), s.b.end(), 0.0f);
-        int m = 0;
-        for (int dy = -rad_; dy <= rad_; ++dy) {
-          const int iy = oy - dy;
-          if (iy < 0 || iy >= Hh_) continue;
-          for (int dx = -rad_; dx <= rad_; ++dx) {
-            const int ix = ox - dx;
-            if (ix < 0 || ix >= W_) continue;
-            const std::size_t i = std::size_t(iy) * W_ + ix;
-            if (!use_[i]) continue;
-            const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
-            add_entry(s, m, c, i, d, F_.data() + c * nt + i * T_, V_.data() + (c * KK_ + d) * T_,
-                      R[d]);
-          }
-        }
-        solve(s, m, Ht_.data() + c * nt + std::size_t(o) * T_);
+  TL_CLONES void solve_h_point(int c, std::size_t o, Scratch& s) {
+    const std::size_t nt = N_ * P_;
+    const int ox = int(o % W_), oy = int(o / W_);
+    const float* R = by_exit_.data() + (c * N_ + o) * KK_;
+    std::fill(s.b.begin(), s.b.end(), 0.0f);
+    int m = 0;
+    for (int dy = -rad_; dy <= rad_; ++dy) {
+      const int iy = oy - dy;
+      if (iy < 0 || iy >= Hh_) continue;
+      for (int dx = -rad_; dx <= rad_; ++dx) {
+        const int ix = ox - dx;
+        if (ix < 0 || ix >= W_) continue;
+        const std::size_t i = std::size_t(iy) * W_ + ix;
+        if (!use_[i]) continue;
+        const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
+        add_entry(s, m, c, i, d, F_.data() + c * nt + i * P_, V_.data() + (c * KK_ + d) * P_,
+                  R[d]);
       }
     }
+    solve(s, m, Ht_.data() + c * nt + o * P_);
   }
 
   // V at offset d: entries i with i + d inside the grid, u = F_i .* H_{i+d}.
-  TL_CLONES void solve_v(int c) {
-    const std::size_t nt = N_ * T_;
+  TL_CLONES void solve_v_offset(int c, std::size_t d, Scratch& s) {
+    const std::size_t nt = N_ * P_;
+    const int dx = int(d % K_) - rad_, dy = int(d / K_) - rad_;
+    const float* R = by_offset_.data() + (c * KK_ + d) * N_;
+    std::fill(s.b.begin(), s.b.end(), 0.0f);
+    int m = 0;
+    for (int y = std::max(0, -dy); y < std::min(Hh_, Hh_ - dy); ++y)
+      for (int x = std::max(0, -dx); x < std::min(W_, W_ - dx); ++x) {
+        const std::size_t i = std::size_t(y) * W_ + x;
+        if (!use_[i]) continue;
+        add_entry(s, m, c, i, d, F_.data() + c * nt + i * P_,
+                  Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * P_, R[i]);
+      }
+    solve(s, m, V_.data() + (c * KK_ + d) * P_);
+  }
+
+  // Every row of F, every column of H, every offset's V (solve_point: one of the above).
+  template <typename SolvePoint>
+  void solve_all(std::size_t count, SolvePoint solve_point) {
 #pragma omp parallel
     {
       const DenormalsAsZero daz;
       Scratch& s = scratch_[omp_get_thread_num()];
 #pragma omp for schedule(static)
-      for (std::ptrdiff_t d = 0; d < std::ptrdiff_t(KK_); ++d) {
-        const int dx = int(d % K_) - rad_, dy = int(d / K_) - rad_;
-        const float* R = by_offset_.data() + (c * KK_ + std::size_t(d)) * N_;
-        std::fill(s.b.begin(), s.b.end(), 0.0f);
-        int m = 0;
-        for (int y = std::max(0, -dy); y < std::min(Hh_, Hh_ - dy); ++y)
-          for (int x = std::max(0, -dx); x < std::min(W_, W_ - dx); ++x) {
-            const std::size_t i = std::size_t(y) * W_ + x;
-            if (!use_[i]) continue;
-            add_entry(s, m, c, i, d, F_.data() + c * nt + i * T_,
-                      Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * T_, R[i]);
-          }
-        solve(s, m, V_.data() + (c * KK_ + d) * T_);
-      }
+      for (std::ptrdiff_t j = 0; j < std::ptrdiff_t(count); ++j) solve_point(std::size_t(j), s);
     }
+  }
+  void solve_f(int c) {
+    solve_all(N_, [&](std::size_t i, Scratch& s) {
+      if (use_[i]) solve_f_point(c, i, s);
+    });
+  }
+  void solve_h(int c) {
+    solve_all(N_, [&](std::size_t o, Scratch& s) { solve_h_point(c, o, s); });
+  }
+  void solve_v(int c) {
+    solve_all(KK_, [&](std::size_t d, Scratch& s) { solve_v_offset(c, d, s); });
   }
 
   responses::Info info_;
-  int W_, Hh_, K_, rad_, T_;
+  // The factors' rows are P_ floats, T_ rounded up to whole vectors of kLanes and padded with
+  // zeros, so that the loops over a row have no remainder.
+  static constexpr int kLanes = 8;
+  int W_, Hh_, K_, rad_, T_, P_;
   std::size_t N_, KK_;
   const std::vector<std::int32_t>& labels_;
   cd::GramFn gram_;
@@ -356,7 +386,7 @@ class Engine {
   std::vector<float> gram_w_, rhs_w_, err_w_;  // G^(2-alpha), G^(1-alpha), G^-alpha: as g_
   std::vector<float> point_w_;                 // 1 / ||R_i||^2, or 1
   std::vector<std::uint8_t> use_;              // measured and in a cluster
-  std::vector<float> F_, Ht_, V_;              // [rgb][N][T], [rgb][N][T], [rgb][K*K][T]
+  std::vector<float> F_, Ht_, V_;              // [rgb][N][P], [rgb][N][P], [rgb][K*K][P]
   std::vector<double> err2_, ref2_;
   std::vector<Scratch> scratch_;
 };
@@ -447,9 +477,10 @@ KnmfResult factor_knmf(const responses::Reader& r, const NmfKernels& k, const Kn
   };
   std::array<Step, 3> step;
   Engine::Factors before, after;
-  double iteration_seconds = 0;
+  double iteration_seconds = 0, iteration_cpu = 0;
   for (int it = 1; it <= opt.iterations; ++it) {
     const auto t0 = Clock::now();
+    const double cpu0 = cpu_seconds();
     std::array<double, 3> E{};
     for (int c = 0; c < 3; ++c) {
       if (!opt.extrapolate) {
@@ -475,6 +506,7 @@ KnmfResult factor_knmf(const responses::Reader& r, const NmfKernels& k, const Kn
       }
     }
     iteration_seconds += std::chrono::duration<double>(Clock::now() - t0).count();
+    iteration_cpu += cpu_seconds() - cpu0;
     m.error_history.push_back(E);
     bool settled = true;
     for (int c = 0; c < 3; ++c)
@@ -495,6 +527,7 @@ KnmfResult factor_knmf(const responses::Reader& r, const NmfKernels& k, const Kn
   e.store(m);
   s.memory_planned = need;
   s.seconds_per_iteration = s.iterations ? iteration_seconds / s.iterations : 0.0;
+  s.cpu_seconds_per_iteration = s.iterations ? iteration_cpu / s.iterations : 0.0;
   s.seconds = std::chrono::duration<double>(Clock::now() - start).count();
   return res;
 }

@@ -11,13 +11,13 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <ctime>
 #include <future>
 #include <memory>
 
 #include "factor/cd.h"
 #include "util/denormals.h"
 #include "util/error.h"
+#include "util/load.h"
 #include "util/rng.h"
 
 // Why the weighted error never increases under the updates (after Lee & Seung 2000).
@@ -753,12 +753,6 @@ bool converged(const std::array<double, 3>& before, const std::array<double, 3>&
   return true;
 }
 
-double process_cpu_seconds() {
-  timespec ts{};
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return double(ts.tv_sec) + 1e-9 * double(ts.tv_nsec);
-}
-
 std::string scientific(double v) {
   char buf[32];
   std::snprintf(buf, sizeof buf, "%.4g", v);
@@ -1017,13 +1011,13 @@ NmfResult factor_nmf(const responses::Reader& r, const NmfKernels& k, const NmfO
              scientific(s.initial_error[0] + s.initial_error[1] + s.initial_error[2]));
   for (int it = 1; it <= opt.iterations; ++it) {
     const auto it_start = Clock::now();
-    const double cpu_start = process_cpu_seconds();
+    const double cpu_start = cpu_seconds();
     const bool last = it == opt.iterations;
     e.set_cd(it > kCoordinateWarmUp);  // with the multiplicative scheme it stays off
     e.update_h();
     const std::array<double, 3> E = e.pass(true, !last);
     iteration_seconds += std::chrono::duration<double>(Clock::now() - it_start).count();
-    iteration_cpu += process_cpu_seconds() - cpu_start;
+    iteration_cpu += cpu_seconds() - cpu_start;
     m.error_history.push_back(E);
     s.converged = converged(s.final_error, E, opt.tolerance);
     s.final_error = E;

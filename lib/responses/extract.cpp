@@ -636,6 +636,14 @@ class PatternSolver {
 
 }  // namespace
 
+ExtractOptions::Solver parse_solver(const std::string& name) {
+  using Solver = ExtractOptions::Solver;
+  if (name == "auto") return Solver::kAuto;
+  if (name == "window") return Solver::kWindow;
+  if (name == "pattern") return Solver::kPattern;
+  throw Error("unknown solver '" + name + "'", "use auto, window or pattern");
+}
+
 bool ExtractOptions::IsValid(std::string* error) const {
   auto fail = [&](std::string m) {
     if (error) *error = std::move(m);

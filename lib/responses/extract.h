@@ -142,6 +142,9 @@ struct ExtractOptions {
 
 constexpr double kTikhonovSparse = 1e-2, kTikhonovDense = 2e-3;
 
+// The solver named "auto", "window" or "pattern"; tl::Error for any other name.
+ExtractOptions::Solver parse_solver(const std::string& name);
+
 struct ExtractStats {
   int points = 0;        // grid points in the ROI
   int valid = 0;         // of which measured (window inside the camera image)

@@ -200,5 +200,14 @@ TEST(ExtractResponses, RefusesKernelAboveSpacingAndIncompleteSets) {
   }
 }
 
+TEST(ExtractResponses, SolverNamesParseAndOthersAreRefused) {
+  using Solver = ExtractOptions::Solver;
+  EXPECT_EQ(parse_solver("auto"), Solver::kAuto);
+  EXPECT_EQ(parse_solver("window"), Solver::kWindow);
+  EXPECT_EQ(parse_solver("pattern"), Solver::kPattern);
+  EXPECT_THROW(parse_solver("Pattern"), tl::Error);
+  EXPECT_THROW(parse_solver(""), tl::Error);
+}
+
 }  // namespace
 }  // namespace tl::responses

@@ -176,8 +176,7 @@ int main(int argc, char** argv) {
     const bool blur_unknown = psf_path.empty() && psf_sigma < 0 && method == "invert";
     if (opt.kernel_size == 0) opt.kernel_size = default_kernel(set.spacing);
     opt.invert = method == "invert";
-    using Solver = responses::ExtractOptions::Solver;
-    opt.solver = solver_text == "pattern" ? Solver::kPattern : solver_text == "window" ? Solver::kWindow : Solver::kAuto;
+    opt.solver = responses::parse_solver(solver_text);
     if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
     const std::vector<fs::path> images = grid_images(set, images_dir);
     if (cfa_text != "auto") {
