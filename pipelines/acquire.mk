@@ -26,7 +26,9 @@ SUPERSAMPLE ?= 3
 PIXEL_PITCH ?= 0.1
 # The white cover's albedo (R,G,B or one value): white balance maps its capture to it.
 ALBEDO ?= 0.8
-MEMORY_MB ?= 512
+# extract-responses --memory-mb: its buffered rows and the defocus correction's three copies of
+# them (898 MB at the papers' 128 x 128 points, K = 39; less multiplies that step's time).
+MEMORY_MB ?= 2048
 # Ground-truth responses.h5 of the same grid and K to compare with: a comparison step
 # (rig-sim responses-error -> $(OUT)/responses-error.json); extract-responses never reads it.
 COMPARE ?=

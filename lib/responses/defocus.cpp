@@ -220,12 +220,17 @@ DefocusStats undo_input_defocus(const Reader& in, Writer& out, const DefocusOpti
   // feed their boundary estimates (h more per pass after the first); three buffers of those.
   const std::size_t row_bytes = info.row_floats() * sizeof(float);
   const int halo = sharp ? 0 : 2 * l.r + (kPasses - 1) * solver->half();
-  const long fit = long(opt.memory_budget / (3 * row_bytes)) - 2L * halo;
+  // Every row at once when they fit (the halo is clipped to the grid).
+  const long fit = opt.memory_budget >= defocus_one_block_bytes(info)
+                       ? long(info.height)
+                       : long(opt.memory_budget / (3 * row_bytes)) - 2L * halo;
   const int block = int(std::clamp<long>(fit, 1, info.height));
   std::vector<float> buf, est, res;
+  long rows_read = 0;
   for (int y0 = 0; y0 < info.height; y0 += block) {
     const int y1 = std::min(info.height, y0 + block);
     const int r0 = std::max(0, y0 - halo), r1 = std::min(info.height, y1 + halo);
+    rows_read += r1 - r0;
     const std::size_t rows_floats = std::size_t(r1 - r0) * info.row_floats();
     buf.assign(rows_floats, 0.0f);
     in.read_rows(r0, r1 - r0, buf);
@@ -249,7 +254,12 @@ DefocusStats undo_input_defocus(const Reader& in, Writer& out, const DefocusOpti
     ++stats.blocks;
     report(progress, double(y1) / info.height, "undoing the projector's defocus");
   }
+  stats.rows_per_output_row = info.height > 0 ? double(rows_read) / info.height : 1;
   return stats;
+}
+
+std::size_t defocus_one_block_bytes(const Info& info) {
+  return 3 * std::size_t(info.height) * info.row_floats() * sizeof(float);  // buf, est, res
 }
 
 }  // namespace tl::responses

@@ -66,6 +66,12 @@ struct DefocusOptions {
 struct DefocusStats {
   double spectrum_min = 1;  // min over frequencies of the 2-D taps' transform (1: sharp)
   int blocks = 0;           // row blocks of the y pass
+  // Rows read and corrected per output row: 1 when one block holds every row; a block also
+  // reads and corrects the rows its lines reach on either side (2 (K / 2) plus the taps'
+  // half-width), so a budget that leaves blocks of a few rows multiplies the work (paper
+  // scale, 128 rows of 2.3 MB at K = 39: 512 MB gives 1-row blocks, 81 rows each, and 8 min
+  // against 19 s in one block).
+  double rows_per_output_row = 1;
   long clipped = 0;         // values below zero (noise) set to zero
 };
 
@@ -76,5 +82,8 @@ double defocus_spectrum_min(double defocus_px);
 // defocus 0 copies. Throws what the reader throws and tl::Cancelled from `progress`.
 DefocusStats undo_input_defocus(const Reader& in, Writer& out, const DefocusOptions& opt,
                                 const Progress& progress = {});
+
+// The memory_budget with which undo_input_defocus corrects every row of `info` in one block.
+std::size_t defocus_one_block_bytes(const Info& info);
 
 }  // namespace tl::responses

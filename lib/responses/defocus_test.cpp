@@ -170,6 +170,16 @@ TEST_F(UndoDefocus, TheRowBlocksDoNotChangeTheResult) {
   EXPECT_EQ(whole.blocks, 1);
   EXPECT_EQ(rows.blocks, kH);
   EXPECT_EQ(a, b);
+  EXPECT_EQ(whole.rows_per_output_row, 1.0);
+  EXPECT_GT(rows.rows_per_output_row, 3.0);  // each row with the rows its lines reach
+  // The budget one block takes holds every row at once, however many its halo would add.
+  DefocusStats exact, short_of;
+  opt.memory_budget = defocus_one_block_bytes(grid());
+  EXPECT_EQ(undo(measured, opt, {}, &exact), a);
+  EXPECT_EQ(exact.blocks, 1);
+  opt.memory_budget -= 1;
+  EXPECT_EQ(undo(measured, opt, {}, &short_of), a);
+  EXPECT_GT(short_of.blocks, 1);
 }
 
 TEST_F(UndoDefocus, ASharpProjectorCopies) {

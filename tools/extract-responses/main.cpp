@@ -84,7 +84,7 @@ int main(int argc, char** argv) {
                  kExamples);
   fs::path patterns_path, homography_path, images_dir = "rgb", white_path;
   std::string reference_text = "1", gains_text;
-  int memory_mb = 512;
+  int memory_mb = 2048;
   responses::ExtractOptions opt;
   responses::DefocusOptions defocus;
   tool.describe_output("Output responses.h5 (responses/1; a manifest is written beside it as .json)");
@@ -96,7 +96,11 @@ int main(int argc, char** argv) {
   tool.option("--supersample", opt.supersample, "Samples per exit pixel and axis (1: its centre)",
               1, 16);
   tool.option("--pixel-pitch", opt.pixel_pitch_mm, "Size of a projector pixel on the sample, mm");
-  tool.option("--memory-mb", memory_mb, "Budget for buffered output rows, MB", 1, 1 << 20);
+  tool.option("--memory-mb", memory_mb,
+              "Budget for buffered output rows, MB (the defocus correction: three copies of the "
+              "rows in flight; when they do not all fit, each block re-reads the rows its lines "
+              "reach, and a small budget multiplies the time: a note says so)",
+              1, 1 << 20);
   auto* white = tool.option("--white", white_path,
                             "The white pattern's capture on the white cover, processed as the "
                             "grid captures: white balance maps it to --reference");
@@ -234,6 +238,15 @@ int main(int argc, char** argv) {
       responses::Writer writer(out, info);
       ds = responses::undo_input_defocus(staged, writer, defocus, scaled(tool.progress(), 0.9, 1));
       writer.commit();
+      if (ds.rows_per_output_row > 1.5) {
+        char msg[256];
+        std::snprintf(msg, sizeof msg,
+                      "note: --memory-mb %d left the defocus correction %d blocks, %.1f rows read and "
+                      "corrected per row written; --memory-mb %zu does it in one",
+                      memory_mb, ds.blocks, ds.rows_per_output_row,
+                      (responses::defocus_one_block_bytes(info) >> 20) + 1);
+        tool.note(msg);
+      }
     } else {
       responses::Writer writer(out, info);
       st = responses::extract_responses(set, cal, images_of, writer, opt, tool.progress());
@@ -282,6 +295,8 @@ int main(int argc, char** argv) {
     m.stats()["defocus"] = {{"defocus_px", blur["defocus_px"]},
                             {"undone", undo},
                             {"spectrum_min", ds.spectrum_min},
+                            {"blocks", ds.blocks},
+                            {"rows_per_output_row", ds.rows_per_output_row},
                             {"clipped", ds.clipped}};
     m.stats()["inversion"] = {{"method", method},
                               {"solver", st.solver},
