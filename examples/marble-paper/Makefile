@@ -5,7 +5,7 @@
 # one machine; tests/cli/marble-paper.bats runs the same recipe at a reduced size):
 #
 #   make -f examples/marble-paper/Makefile OUT=out/marble-paper -j2
-#   scripts/performance.sh out/marble-paper          # docs/performance.md's per-stage table
+#   make performance        # from nothing, timed, then its re-runs: docs/performance.md
 #
 # The parameters are in params.mk; as in examples/marble, each step's values land in
 # $(OUT)/params/<step>.json, so a changed parameter re-runs exactly the steps it affects.

@@ -16,8 +16,8 @@
 namespace tl::factor {
 namespace {
 
-// The loops of the solves and of the error are built for AVX2 as well as the baseline
-// (util/clones.h).
+// The loops of the solves and of the error are built for x86-64-v3 (AVX2, FMA) as well as the
+// baseline (util/clones.h).
 
 // The state of one fit: the responses in planar form, the kernels, and the factors, all per
 // channel. H is held transposed (exit point major) so that a point's terms are contiguous.
@@ -244,9 +244,11 @@ class Engine {
     s.w[m++] = w;
   }
 
-  // The hot loops are per point, each in a function of its own built for AVX2 as well
+  // The hot loops are per point, each in a function of its own built for x86-64-v3 as well
   // (util/clones.h): a function that holds an OpenMP region is not cloned where it matters,
-  // since the region's body is outlined and called by pointer, which reaches the baseline.
+  // since the region's body is outlined and called by pointer, which reaches the baseline. Each
+  // writes out its walk over the window: one helper taking the body as a lambda made a sweep
+  // 10-30% slower (40 x 40 marble, T = 8, interleaved), the body not inlined into the clones.
 
   // sum_t f[t] h[t] v[t] over a padded row, summed lane-wise and then across the lanes in a
   // fixed tree (a reduction clause leaves the last step to a scalar loop through memory).

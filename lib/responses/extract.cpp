@@ -416,8 +416,9 @@ class Inverter {
 // response is x over its K x K window. Written here, not taken from a library, only in how the
 // rows are chosen; the factorisation is Eigen's. (CHOLMOD's supernodal factor would solve
 // several right-hand sides at BLAS-3 speed, at the cost of a dependency; not needed so far.)
-// Patterns solved together by the pattern solver: the factors are read once per batch.
-constexpr std::size_t kPatternBatch = 32;
+// Patterns solved together by the pattern solver: the factors are read once per batch, so a
+// row of grid patterns (S of them; 39 at the papers' scale) is one batch where it fits.
+constexpr std::size_t kPatternBatch = 64;
 
 // y := L^-T L^-1 y for w right-hand sides at once, y[i * w + k] the k-th one's value of unknown
 // i; L lower triangular in compressed columns (outer, inner, value), each column's diagonal
@@ -509,17 +510,22 @@ class PatternSolver {
       Eigen::SparseMatrix<double> id(unknowns, unknowns);
       id.setIdentity();
       normal += lambda > 0 ? lambda * id : 1e-12 * id;
-      rs->llt.compute(normal);
-      if (rs->llt.info() != Eigen::Success)
+      Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>> llt(normal);
+      if (llt.info() != Eigen::Success)
         throw Error("the camera model's normal matrix could not be factored (" + std::to_string(unknowns) +
                         " unknowns)",
                     "check the homography and --psf, or use --solver window");
-      const auto& l = rs->llt.matrixL().nestedExpression();
+      const auto& l = llt.matrixL().nestedExpression();
       for (Eigen::Index j = 0; j < l.cols(); ++j)  // solve_in_place relies on it
         if (l.outerIndexPtr()[j] == l.outerIndexPtr()[j + 1] || l.innerIndexPtr()[l.outerIndexPtr()[j]] != j)
           throw Error("the Cholesky factor does not store its diagonal first in column " + std::to_string(j),
                       "use --solver window");
       factor_nonzeros_ += std::size_t(l.nonZeros());
+      rs->outer.assign(l.outerIndexPtr(), l.outerIndexPtr() + l.cols() + 1);
+      rs->inner.assign(l.innerIndexPtr(), l.innerIndexPtr() + l.nonZeros());
+      rs->value.assign(l.valuePtr(), l.valuePtr() + l.nonZeros());
+      const auto& perm = llt.permutationP().indices();
+      rs->perm.assign(perm.data(), perm.data() + perm.size());
       sets_[k] = std::move(rs);
     }
     factor_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -530,34 +536,36 @@ class PatternSolver {
 
   // The exit radiance over the unknowns of a batch of patterns' images: x[c](u, i) for unknown
   // u = (y - y0) * w + (x - x0) and image i, and each image's fit residual ||A x - b|| / ||b||
-  // over every channel's rows.
+  // over every channel's rows. A Solution passed again reuses its memory (tens of MB per batch at
+  // the papers' scale, which the allocator would otherwise return to the kernel and fault in).
   using Batch = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
   struct Solution {
     std::array<Batch, 3> x;
     std::vector<double> residual;
+    std::array<Eigen::MatrixXd, 3> b;  // the right-hand sides, then b - A x
   };
-  Solution solve(const std::vector<const exr::Image*>& images) const {
+  void solve(const std::vector<const exr::Image*>& images, Solution& s) const {
     const Eigen::Index n = Eigen::Index(images.size());
-    Solution s;
     Eigen::ArrayXXd num = Eigen::ArrayXXd::Zero(3, n), den = Eigen::ArrayXXd::Zero(3, n);
     for (int c = 0; c < 3; ++c) {
       const RowSet& rs = *sets_[set_of_[c]];
-      Eigen::MatrixXd b(Eigen::Index(rs.pixels.size()), n);
+      Eigen::MatrixXd& b = s.b[c];
+      b.resize(Eigen::Index(rs.pixels.size()), n);
       for (Eigen::Index i = 0; i < n; ++i)
         for (std::size_t r = 0; r < rs.pixels.size(); ++r)
           b(Eigen::Index(r), i) = images[std::size_t(i)]->at(rs.pixels[r].x, rs.pixels[r].y, c) * opt_.white_balance[c];
-      s.x[c] = rs.a.transpose() * b;
+      s.x[c].resize(rs.a.cols(), n);
+      s.x[c].noalias() = rs.a.transpose() * b;
       solve_in_place(rs, s.x[c]);
-      const Eigen::MatrixXd r = rs.a * s.x[c] - b;
-      num.row(c) = r.colwise().squaredNorm().array();
       den.row(c) = b.colwise().squaredNorm().array();
+      b.noalias() -= rs.a * s.x[c];
+      num.row(c) = b.colwise().squaredNorm().array();
     }
     s.residual.resize(images.size());
     for (Eigen::Index i = 0; i < n; ++i) {
       const double d = den.col(i).sum();
       s.residual[std::size_t(i)] = d > 0 ? std::sqrt(num.col(i).sum() / d) : 0;
     }
-    return s;
   }
 
   // Lit point (px, py)'s response from a pattern's solution: its K x K window, negative values
@@ -575,7 +583,7 @@ class PatternSolver {
         double fit = 0, ref = 0;
         for (int dy = -half; dy <= half; ++dy)
           for (int dx = -half; dx <= half; ++dx) {
-            fit += std::max(0.0, s.x[c](index(px + dx, py + dy), image));
+            fit += std::max(0.0, value(s, c, image, px + dx, py + dy));
             ref += resampled[(std::size_t(dy + half) * k + (dx + half)) * 3 + c];
           }
         if (fit > 0 && ref > 0) scale[c] = ref / fit;
@@ -585,7 +593,7 @@ class PatternSolver {
       for (int dx = -half; dx <= half; ++dx)
         for (int c = 0; c < 3; ++c)
           // Noise makes dark exit pixels slightly negative; Rd is not, and readers refuse it.
-          out[window_index(k, dx, dy, c)] = float(std::max(0.0, scale[c] * s.x[c](index(px + dx, py + dy), image)));
+          out[window_index(k, dx, dy, c)] = float(std::max(0.0, scale[c] * value(s, c, image, px + dx, py + dy)));
   }
 
  private:
@@ -597,33 +605,42 @@ class PatternSolver {
   // blocks go to the threads; each column sees the same operations in the same order whatever
   // their number.
   static void solve_in_place(const RowSet& rs, Batch& x) {
-    const auto& l = rs.llt.matrixL().nestedExpression();  // column-major, lower, diagonal first
-    const Eigen::Index n = l.cols(), cols = x.cols();
-    const auto& perm = rs.llt.permutationP().indices();  // row i of x is row perm[i] of P x
-    const int* outer = l.outerIndexPtr();
-    const int* inner = l.innerIndexPtr();
-    const double* value = l.valuePtr();
+    const Eigen::Index n = Eigen::Index(rs.perm.size()), cols = x.cols();
+    const std::vector<int>& perm = rs.perm;
     const int threads = std::max(1, std::min<int>(omp_get_max_threads(), int((cols + 3) / 4)));
 #pragma omp parallel num_threads(threads)
     {
       const int t = omp_get_thread_num(), nt = omp_get_num_threads();
       const Eigen::Index c0 = cols * t / nt, w = cols * (t + 1) / nt - c0;
-      // This thread's columns, permuted, w values per unknown.
-      std::vector<double> y(std::size_t(n * w));
+      // This thread's columns, permuted, wp values per unknown: w padded with zeros (which stay
+      // zero) to whole vectors, so that no pass runs a scalar remainder.
+      const Eigen::Index wp = (w + kSolveLanes - 1) / kSolveLanes * kSolveLanes;
+      std::vector<double> y(std::size_t(n * wp), 0.0);
       for (Eigen::Index i = 0; i < n; ++i)
-        for (Eigen::Index k = 0; k < w; ++k) y[std::size_t(perm[i] * w + k)] = x(i, c0 + k);
-      cholesky_solves(outer, inner, value, n, w, y.data());
+        for (Eigen::Index k = 0; k < w; ++k) y[std::size_t(perm[i] * wp + k)] = x(i, c0 + k);
+      cholesky_solves(rs.outer.data(), rs.inner.data(), rs.value.data(), n, wp, y.data());
       for (Eigen::Index i = 0; i < n; ++i)
-        for (Eigen::Index k = 0; k < w; ++k) x(i, c0 + k) = y[std::size_t(perm[i] * w + k)];
+        for (Eigen::Index k = 0; k < w; ++k) x(i, c0 + k) = y[std::size_t(perm[i] * wp + k)];
     }
   }
 
+  static constexpr Eigen::Index kSolveLanes = 4;  // doubles per AVX2 vector
   struct RowSet {
     std::vector<cv::Point> pixels;  // camera pixel of each row
     Eigen::SparseMatrix<double, Eigen::RowMajor> a;
-    Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>> llt;
+    // The normal matrix's Cholesky factor L (P N P^T = L L^T): compressed columns, lower, each
+    // column's diagonal first; row i of x is row perm[i] of P x.
+    std::vector<int> outer, inner, perm;
+    std::vector<double> value;
   };
   Eigen::Index index(int x, int y) const { return Eigen::Index(y - y0_) * w_ + (x - x0_); }
+  // Channel c of image `image`'s solution at projector pixel (x, y); 0 beyond the unknowns,
+  // which end at the projector's edge: no camera pixel measures light there, so a window that
+  // reaches past it (an ROI closer to the edge than K/2) has no estimate of it.
+  double value(const Solution& s, int c, Eigen::Index image, int x, int y) const {
+    const bool inside = x >= x0_ && y >= y0_ && x < x0_ + w_ && y < y0_ + h_;
+    return inside ? s.x[c](index(x, y), image) : 0.0;
+  }
 
   const ExtractOptions& opt_;
   int x0_ = 0, y0_ = 0, w_ = 0, h_ = 0;
@@ -782,6 +799,7 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
   const std::size_t chunk_rows = std::max<std::size_t>(1, opt.memory_budget / row_bytes);
   const std::size_t window = info.window() * 3;
   int groups_done = 0;
+  PatternSolver::Solution sol;
   for (const auto& [oy, members] : by_row_origin) {
     std::vector<int> rows;  // ROI rows this group fills
     for (int y = oy; y < roi.y + roi.h; y += set.spacing)
@@ -805,7 +823,7 @@ ExtractStats extract_responses(const acquire::PatternSet& set, const geometry::C
           ++stats.images_read;
         }
         for (const auto& img : imgs) ptrs.push_back(&img);
-        const PatternSolver::Solution sol = pattern->solve(ptrs);
+        pattern->solve(ptrs, sol);
         for (std::size_t b = 0; b < count; ++b) {
           const auto& p = set.patterns[std::size_t(members[b0 + b])];
           const long points = long(n) * p.count_x;

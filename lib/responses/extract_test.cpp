@@ -129,6 +129,52 @@ TEST(ExtractResponses, MeetsTheTargetWhereTheMosaicSuffices) {
   EXPECT_GT(f.resampled.median, 0.1);  // the camera's blur, which resampling keeps
 }
 
+// An ROI at the projector's corner: the windows of its first rows and columns reach past the
+// projector's edge, where the pattern solver has no unknowns. There the responses are 0 (no
+// camera pixel measures light beyond the projector), the rest finite, and a second run (on
+// memory the first one freed) gives the same values.
+TEST(ExtractResponses, PatternSolverWindowsPastTheProjectorsEdgeAreZero) {
+  SceneOptions so;
+  so.roi_x = so.roi_y = 1;
+  so.size = 64;  // the fixture's homography needs its dots
+  so.kernel_size = so.spacing = 5;
+  Scene s;
+  fixture::capture(so, s);
+  ExtractOptions opt = true_model(s, 5);
+  opt.solver = ExtractOptions::Solver::kPattern;
+  opt.coupling = 0;
+  ExtractStats st;
+  fixture::extract_and_compare(s, opt, &st);
+  ASSERT_EQ(st.solver, "pattern");
+  EXPECT_EQ(st.valid, 64 * 64);
+  const fs::path first = s.dir / "first.h5";
+  fs::copy_file(s.dir / "measured.h5", first);
+  fixture::extract_and_compare(s, opt);
+  const Reader a(first), b(s.dir / "measured.h5");
+  const Info& info = a.info();
+  std::vector<float> ra(info.row_floats()), rb(info.row_floats());
+  int beyond = 0;
+  for (int y = 0; y < info.height; ++y) {
+    a.read_rows(y, 1, ra);
+    b.read_rows(y, 1, rb);
+    for (std::size_t i = 0; i < ra.size(); ++i) {
+      ASSERT_TRUE(std::isfinite(ra[i])) << "row " << y;
+      ASSERT_EQ(ra[i], rb[i]) << "row " << y;
+    }
+    for (int x = 0; x < info.width; ++x)
+      for (int dy = -2; dy <= 2; ++dy)
+        for (int dx = -2; dx <= 2; ++dx) {
+          // Projector pixel (1 + x + dx, 1 + y + dy) is outside when either is negative.
+          if (1 + x + dx >= 0 && 1 + y + dy >= 0) continue;
+          ++beyond;
+          for (int c = 0; c < 3; ++c)
+            EXPECT_EQ(ra[std::size_t(x) * info.window() * 3 + window_index(5, dx, dy, c)], 0.0f)
+                << "(" << x << ", " << y << ") offset (" << dx << ", " << dy << ")";
+        }
+  }
+  EXPECT_GT(beyond, 0);
+}
+
 // The coupling's weights differ per point: no single normal matrix, so no pattern solve.
 TEST(ExtractResponses, PatternSolverRefusesCoupledChannels) {
   SceneOptions so;

@@ -144,6 +144,9 @@ extract() {
   assert_success
   [[ $(json undone.h5.json '.stats.defocus.undone') == true ]] || false
   [[ $(json kept.h5.json '.stats.defocus.undone') == false ]] || false
+  # The default budget holds every row: one block, each row read once.
+  [[ $(json undone.h5.json '.stats.defocus.blocks') == 1 ]] || false
+  [[ $(json undone.h5.json '.stats.defocus.rows_per_output_row') == 1 ]] || false
   at_most "$(json undone.h5.json '.stats.defocus.spectrum_min')" 0.3
   # Kept, the defocus is the camera-side result itself; undone, each response's peak takes
   # back the light its neighbours' windows received.
