@@ -91,6 +91,16 @@ bool window_seen(const camera::Mapping& map, const exr::Image& img, int px, int 
   return true;
 }
 
+// Whether every projector pixel of a camera pixel's weights (indices y * pw + x into a
+// projector pw pixels wide) lies in the w x h rectangle at (x0, y0).
+bool weights_inside(std::span<const std::uint32_t> idx, int pw, int x0, int y0, int w, int h) {
+  for (std::uint32_t e : idx) {
+    const int i = int(e % std::uint32_t(pw)) - x0, j = int(e / std::uint32_t(pw)) - y0;
+    if (i < 0 || j < 0 || i >= w || j >= h) return false;
+  }
+  return true;
+}
+
 // Per-thread scratch of the inversion.
 struct Scratch {
   std::vector<std::uint32_t> start;  // camera pixel (row of A) r owns [start[r], start[r + 1])
@@ -178,16 +188,8 @@ class Inverter {
         const auto idx = optics_.pixel_index(x, y);
         const auto wt = optics_.pixel_weight(x, y);
         if (idx.empty()) continue;
-        bool inside = true;
-        for (std::uint32_t e : idx) {
-          const int i = int(e % std::uint32_t(pw)) - x0, j = int(e / std::uint32_t(pw)) - y0;
-          if (i < 0 || j < 0 || i >= n || j >= n) {
-            inside = false;
-            break;
-          }
-        }
         // A pixel that also sees light from outside the unknowns would pull it into the ring.
-        if (!inside) continue;
+        if (!weights_inside(idx, pw, x0, y0, n, n)) continue;
         for (std::size_t e = 0; e < idx.size(); ++e) {
           const int i = int(idx[e] % std::uint32_t(pw)) - x0, j = int(idx[e] / std::uint32_t(pw)) - y0;
           s.col.push_back(std::uint32_t(j * n + i));
@@ -479,13 +481,8 @@ class PatternSolver {
           if (k < 3 && camera::cfa_channel(opt.cfa, x, y) != k) continue;
           const auto idx = optics.pixel_index(x, y);
           if (idx.empty()) continue;
-          bool inside = true;
-          for (std::uint32_t e : idx) {
-            const int i = int(e % std::uint32_t(pw)) - x0_, j = int(e / std::uint32_t(pw)) - y0_;
-            inside = inside && i >= 0 && j >= 0 && i < w_ && j < h_;
-          }
           // A pixel that also sees light from outside the unknowns would pull it inside.
-          if (!inside) continue;
+          if (!weights_inside(idx, pw, x0_, y0_, w_, h_)) continue;
           const auto wt = optics.pixel_weight(x, y);
           const int row = int(rs->pixels.size());
           for (std::size_t e = 0; e < idx.size(); ++e) {
