@@ -507,22 +507,17 @@ class PatternSolver {
       Eigen::SparseMatrix<double> id(unknowns, unknowns);
       id.setIdentity();
       normal += lambda > 0 ? lambda * id : 1e-12 * id;
-      Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>> llt(normal);
-      if (llt.info() != Eigen::Success)
+      rs->llt.compute(normal);
+      if (rs->llt.info() != Eigen::Success)
         throw Error("the camera model's normal matrix could not be factored (" + std::to_string(unknowns) +
                         " unknowns)",
                     "check the homography and --psf, or use --solver window");
-      const auto& l = llt.matrixL().nestedExpression();
+      const auto& l = rs->llt.matrixL().nestedExpression();
       for (Eigen::Index j = 0; j < l.cols(); ++j)  // solve_in_place relies on it
         if (l.outerIndexPtr()[j] == l.outerIndexPtr()[j + 1] || l.innerIndexPtr()[l.outerIndexPtr()[j]] != j)
           throw Error("the Cholesky factor does not store its diagonal first in column " + std::to_string(j),
                       "use --solver window");
       factor_nonzeros_ += std::size_t(l.nonZeros());
-      rs->outer.assign(l.outerIndexPtr(), l.outerIndexPtr() + l.cols() + 1);
-      rs->inner.assign(l.innerIndexPtr(), l.innerIndexPtr() + l.nonZeros());
-      rs->value.assign(l.valuePtr(), l.valuePtr() + l.nonZeros());
-      const auto& perm = llt.permutationP().indices();
-      rs->perm.assign(perm.data(), perm.data() + perm.size());
       sets_[k] = std::move(rs);
     }
     factor_seconds_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -602,8 +597,12 @@ class PatternSolver {
   // blocks go to the threads; each column sees the same operations in the same order whatever
   // their number.
   static void solve_in_place(const RowSet& rs, Batch& x) {
-    const Eigen::Index n = Eigen::Index(rs.perm.size()), cols = x.cols();
-    const std::vector<int>& perm = rs.perm;
+    const auto& l = rs.llt.matrixL().nestedExpression();  // column-major, lower, diagonal first
+    const Eigen::Index n = l.cols(), cols = x.cols();
+    const auto& perm = rs.llt.permutationP().indices();  // row i of x is row perm[i] of P x
+    const int* outer = l.outerIndexPtr();
+    const int* inner = l.innerIndexPtr();
+    const double* value = l.valuePtr();
     const int threads = std::max(1, std::min<int>(omp_get_max_threads(), int((cols + 3) / 4)));
 #pragma omp parallel num_threads(threads)
     {
@@ -615,7 +614,7 @@ class PatternSolver {
       std::vector<double> y(std::size_t(n * wp), 0.0);
       for (Eigen::Index i = 0; i < n; ++i)
         for (Eigen::Index k = 0; k < w; ++k) y[std::size_t(perm[i] * wp + k)] = x(i, c0 + k);
-      cholesky_solves(rs.outer.data(), rs.inner.data(), rs.value.data(), n, wp, y.data());
+      cholesky_solves(outer, inner, value, n, wp, y.data());
       for (Eigen::Index i = 0; i < n; ++i)
         for (Eigen::Index k = 0; k < w; ++k) x(i, c0 + k) = y[std::size_t(perm[i] * wp + k)];
     }
@@ -625,10 +624,7 @@ class PatternSolver {
   struct RowSet {
     std::vector<cv::Point> pixels;  // camera pixel of each row
     Eigen::SparseMatrix<double, Eigen::RowMajor> a;
-    // The normal matrix's Cholesky factor L (P N P^T = L L^T): compressed columns, lower, each
-    // column's diagonal first; row i of x is row perm[i] of P x.
-    std::vector<int> outer, inner, perm;
-    std::vector<double> value;
+    Eigen::SimplicialLLT<Eigen::SparseMatrix<double>, Eigen::Lower, Eigen::AMDOrdering<int>> llt;
   };
   Eigen::Index index(int x, int y) const { return Eigen::Index(y - y0_) * w_ + (x - x0_); }
   // Channel c of image `image`'s solution at projector pixel (x, y); 0 beyond the unknowns,
