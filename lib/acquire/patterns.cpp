@@ -4,6 +4,7 @@
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <set>
 
 #include "io/atomic.h"
@@ -245,24 +246,34 @@ void to_json(const PatternSet& set, io::Json& out) {
 
 PatternSet pattern_set_from_json(const io::Json& doc, const std::string& source) {
   PatternSet set;
+  // Every integer through io::json_int: get<int>() would take 2.5 as 2 and 2^40 as 0.
+  const auto integer = [&](const io::Json& v, const std::string& field) {
+    if (const std::optional<int> i = io::json_int(v)) return *i;
+    throw Error(quote(source) + ": " + field + " must be a whole number that fits an int, got " +
+                    v.dump(),
+                "re-create the pattern set with proj-pattern");
+  };
+  const auto rect = [&](const io::Json& v, const std::string& field) {
+    return Rect{integer(v.at(0), field), integer(v.at(1), field), integer(v.at(2), field),
+                integer(v.at(3), field)};
+  };
+  const auto points = [&](const io::Json& v, const std::string& field) {
+    std::vector<std::array<int, 2>> out;
+    for (const io::Json& xy : v) out.push_back({integer(xy.at(0), field), integer(xy.at(1), field)});
+    return out;
+  };
   try {
     const auto& pr = doc.at("projector");
-    set.projector = {pr.at(0).get<int>(), pr.at(1).get<int>()};
-    const auto& roi = doc.at("roi");
-    set.roi = {roi.at(0).get<int>(), roi.at(1).get<int>(), roi.at(2).get<int>(),
-               roi.at(3).get<int>()};
-    if (doc.contains("dot_roi")) {
-      const auto& d = doc.at("dot_roi");
-      set.dot_roi = {d.at(0).get<int>(), d.at(1).get<int>(), d.at(2).get<int>(), d.at(3).get<int>()};
-    } else {
-      set.dot_roi = set.roi;
-    }
-    set.bit_depth = doc.at("bit_depth").get<int>();
-    set.spacing = doc.at("spacing").get<int>();
+    set.projector = {integer(pr.at(0), "'projector'"), integer(pr.at(1), "'projector'")};
+    set.roi = rect(doc.at("roi"), "'roi'");
+    set.dot_roi = doc.contains("dot_roi") ? rect(doc.at("dot_roi"), "'dot_roi'") : set.roi;
+    set.bit_depth = integer(doc.at("bit_depth"), "'bit_depth'");
+    set.spacing = integer(doc.at("spacing"), "'spacing'");
     for (const auto& j : doc.at("patterns")) {
       Pattern p;
       p.id = j.at("id").get<std::string>();
-      p.order = j.at("order").get<int>();
+      const std::string in = "pattern " + quote(p.id) + "'s ";
+      p.order = integer(j.at("order"), in + "'order'");
       const std::string kind = j.at("kind").get<std::string>();
       const auto& rule = j.at("rule");
       if (kind == "black") {
@@ -271,19 +282,19 @@ PatternSet pattern_set_from_json(const io::Json& doc, const std::string& source)
         p.kind = PatternKind::kWhite;
       } else if (kind == "grid") {
         p.kind = PatternKind::kGrid;
-        p.origin_x = rule.at("origin").at(0).get<int>();
-        p.origin_y = rule.at("origin").at(1).get<int>();
-        p.step = rule.at("step").get<int>();
-        p.count_x = rule.at("count").at(0).get<int>();
-        p.count_y = rule.at("count").at(1).get<int>();
+        p.origin_x = integer(rule.at("origin").at(0), in + "'origin'");
+        p.origin_y = integer(rule.at("origin").at(1), in + "'origin'");
+        p.step = integer(rule.at("step"), in + "'step'");
+        p.count_x = integer(rule.at("count").at(0), in + "'count'");
+        p.count_y = integer(rule.at("count").at(1), in + "'count'");
       } else if (kind == "dots") {
         p.kind = PatternKind::kDots;
-        p.shift_x = j.at("shift").at(0).get<int>();
-        p.shift_y = j.at("shift").at(1).get<int>();
-        p.radius = rule.at("radius").get<int>();
-        p.anchor_radius = rule.at("anchor_radius").get<int>();
-        p.dots = rule.at("centers").get<std::vector<std::array<int, 2>>>();
-        p.anchors = rule.at("anchors").get<std::vector<std::array<int, 2>>>();
+        p.shift_x = integer(j.at("shift").at(0), in + "'shift'");
+        p.shift_y = integer(j.at("shift").at(1), in + "'shift'");
+        p.radius = integer(rule.at("radius"), in + "'radius'");
+        p.anchor_radius = integer(rule.at("anchor_radius"), in + "'anchor_radius'");
+        p.dots = points(rule.at("centers"), in + "'centers'");
+        p.anchors = points(rule.at("anchors"), in + "'anchors'");
       } else {
         throw Error(quote(source) + ": pattern " + quote(p.id) + " has unknown kind " +
                         quote(kind),
@@ -298,8 +309,9 @@ PatternSet pattern_set_from_json(const io::Json& doc, const std::string& source)
   return set;
 }
 
-PatternWriteStats write_pattern_images(const PatternSet& set, const std::filesystem::path& dir,
-                                       const std::vector<std::string>& stale,
+PatternWriteStats write_pattern_images(const PatternSet& set, const io::AtomicFolder& folder,
+                                       const std::vector<std::string>& previous,
+                                       std::vector<std::string>& stale,
                                        const Progress& progress) {
   const int n = static_cast<int>(set.patterns.size());
   std::vector<std::vector<unsigned char>> png(n);
@@ -326,21 +338,16 @@ PatternWriteStats write_pattern_images(const PatternSet& set, const std::filesys
     if (!f.empty()) throw Error(f);
 
   PatternWriteStats stats;
-  std::set<std::string> current;
   for (int i = 0; i < n; ++i) {
     const std::string file = set.patterns[i].file();
-    current.insert(file);
     const auto& bytes = png[i];
-    const auto r = io::write_file_atomic(
-        dir / file, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
-    (r == io::CommitResult::kWritten ? stats.written : stats.unchanged)++;
+    io::write_file_atomic(folder.stage() / file, std::string_view(reinterpret_cast<const char*>(
+                                                                      bytes.data()),
+                                                                  bytes.size()));
+    (folder.unchanged(file) ? stats.unchanged : stats.written)++;
   }
-  for (const std::string& old : stale) {
-    // Only plain file names of this folder: a doctored manifest must not delete elsewhere.
-    if (old.find('/') != std::string::npos || old.empty() || old[0] == '.') continue;
-    std::error_code ec;
-    if (!current.count(old) && std::filesystem::remove(dir / old, ec)) ++stats.removed;
-  }
+  stale = folder.stale(previous);
+  stats.removed = static_cast<int>(stale.size());
   report(progress, 1.0, "written");
   return stats;
 }

@@ -20,6 +20,7 @@
 #include <string>
 #include <vector>
 
+#include "io/atomic.h"
 #include "io/manifest.h"
 #include "util/progress.h"
 #include "util/types.h"
@@ -100,11 +101,13 @@ struct PatternWriteStats {
   int removed = 0;    // files of an earlier set that this set no longer has
 };
 
-// Writes every pattern as `<dir>/<id>.png`. All images are encoded first (in parallel), then
-// each is committed atomically, so a run killed while encoding leaves the old files untouched.
-// `stale` lists files (relative to `dir`) of an earlier set; those not in this set are removed.
-PatternWriteStats write_pattern_images(const PatternSet& set, const std::filesystem::path& dir,
-                                       const std::vector<std::string>& stale,
+// Writes every pattern as `<id>.png` into the folder's stage (encoded in parallel) and counts
+// those byte-identical to the folder's old ones. `previous` lists the files of the old set
+// (from its manifest): those this set no longer has are counted as removed, and returned in
+// `stale` for the folder's commit, which the caller makes after writing its manifest.
+PatternWriteStats write_pattern_images(const PatternSet& set, const io::AtomicFolder& folder,
+                                       const std::vector<std::string>& previous,
+                                       std::vector<std::string>& stale,
                                        const Progress& progress = {});
 
 }  // namespace tl::acquire

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <set>
 
 #include "util/error.h"
@@ -150,6 +151,32 @@ TEST(Patterns, JsonRoundTrip) {
   }
   j["patterns"][3].erase("rule");
   EXPECT_THROW(pattern_set_from_json(j, "patterns.json"), Error);
+}
+
+TEST(Patterns, JsonIntegersMustFitAnInt) {
+  const PatternSet set = plan_patterns(small());
+  io::Json good;
+  to_json(set, good);
+  const auto message = [&](const std::function<void(io::Json&)>& edit) {
+    io::Json j = good;
+    edit(j);
+    try {
+      pattern_set_from_json(j, "patterns.json");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(message([](io::Json& j) { j["spacing"] = std::int64_t{1} << 40; }),
+            "'patterns.json': 'spacing' must be a whole number that fits an int, got "
+            "1099511627776");
+  EXPECT_EQ(message([](io::Json& j) { j["roi"][2] = 2.5; }),
+            "'patterns.json': 'roi' must be a whole number that fits an int, got 2.5");
+  const std::string id = good["patterns"][0]["id"].get<std::string>();
+  EXPECT_EQ(message([](io::Json& j) { j["patterns"][0]["order"] = -1e12; }),
+            "'patterns.json': pattern '" + id + "''s 'order' must be a whole number that fits an "
+            "int, got -1000000000000.0");
+  EXPECT_EQ(message([](io::Json&) {}), "no error");
 }
 
 }  // namespace

@@ -42,7 +42,7 @@ io::CommitResult write_raw(const std::filesystem::path& path, const RawBracket& 
     throw Error("cannot write " + quote(path.string()) + ": " + why);
   io::AtomicFile out(path);
   {
-    h5::File f = h5::File::create(out.temp_path());
+    h5::File f = h5::File::create(out.temp_path(), out.destination());
     f.set("schema", kSchema);
     f.set("cfa", camera::cfa_name(b.cfa));
     f.set("bit_depth", b.bit_depth);
@@ -80,11 +80,11 @@ RawBracket read_raw(const std::filesystem::path& path) {
   } catch (const Error& e) {
     throw Error(name + ": " + e.what(), e.hint());
   }
-  b.bit_depth = static_cast<int>(f.get_int("bit_depth"));
+  b.bit_depth = f.get_int32("bit_depth");
   b.camera_model = f.get_string("camera_model");
   b.camera_serial = f.get_string("camera_serial");
   b.pattern = f.get_string("pattern");
-  b.retries = f.has("retries") ? static_cast<int>(f.get_int("retries")) : 0;
+  b.retries = f.has("retries") ? f.get_int32("retries", 0) : 0;
   const h5::Dataset frames = f.dataset("/frames");
   frames.require(h5::DType::kUInt16, {0, 0, 0});
   const std::size_t e = frames.shape()[0];

@@ -59,7 +59,7 @@ io::CommitResult write_clusters(const std::filesystem::path& path, const Cluster
     throw Error("cannot write " + quote(path.string()) + ": " + why);
   io::AtomicFile out(path);
   {
-    h5::File f = h5::File::create(out.temp_path());
+    h5::File f = h5::File::create(out.temp_path(), out.destination());
     f.set("schema", kSchema);
     f.set("clusters", c.count);
     f.set("kernel_mode", c.kernel_mode);
@@ -93,12 +93,12 @@ Clusters read_clusters(const std::filesystem::path& path) {
   if (!f.has("schema") || f.get_string("schema") != kSchema)
     throw Error(name + " is not a clusters file (no schema attribute \"clusters/1\")", hint);
   Clusters c;
-  c.count = static_cast<int>(f.get_int("clusters"));
+  c.count = f.get_int32("clusters");
   c.kernel_mode = f.get_string("kernel_mode");
   c.eps = f.get_double("eps");
-  c.kernel_size = static_cast<int>(f.get_int("kernel_size"));
-  c.width = static_cast<int>(f.get_int("width"));
-  c.height = static_cast<int>(f.get_int("height"));
+  c.kernel_size = f.get_int32("kernel_size");
+  c.width = f.get_int32("width");
+  c.height = f.get_int32("height");
   if (c.count < 1 || c.width < 1 || c.height < 1 || c.kernel_size < 1 || c.kernel_size % 2 == 0)
     throw Error(name + ": impossible sizes (clusters " + std::to_string(c.count) + ", grid " +
                     grid_string(c.width, c.height) + ", kernel " + std::to_string(c.kernel_size) +

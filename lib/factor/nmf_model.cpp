@@ -107,7 +107,7 @@ io::CommitResult write_nmf_model(const std::filesystem::path& path, const NmfMod
   const responses::Info& in = m.info;
   io::AtomicFile out(path);
   {
-    h5::File f = h5::File::create(out.temp_path());
+    h5::File f = h5::File::create(out.temp_path(), out.destination());
     f.set("schema", m.schema());
     f.set("terms", m.terms);
     f.set("clusters", m.clusters);
@@ -157,8 +157,8 @@ NmfModelData read_nmf_model(const std::filesystem::path& path) {
   NmfModelData m;
   m.info = responses::read_info(f, name, hint, /*white_balance_optional=*/true);
   const responses::Info& in = m.info;
-  m.terms = static_cast<int>(f.get_int("terms"));
-  m.clusters = static_cast<int>(f.get_int("clusters"));
+  m.terms = f.get_int32("terms");
+  m.clusters = f.get_int32("clusters");
   if (m.terms < 1 || m.clusters < 1)
     throw Error(name + ": terms and clusters must be at least 1", hint);
   m.eps = f.get_double("eps");

@@ -86,7 +86,7 @@ io::CommitResult write_svdga_model(const std::filesystem::path& path, const SvdG
   const responses::Info& in = m.info;
   io::AtomicFile out(path);
   {
-    h5::File file = h5::File::create(out.temp_path());
+    h5::File file = h5::File::create(out.temp_path(), out.destination());
     file.set("schema", kSchema);
     file.set("terms", m.terms);
     file.set("transform_id", m.transform.id);
@@ -139,10 +139,10 @@ SvdGaModelData read_svdga_model(const std::filesystem::path& path) {
   SvdGaModelData m;
   m.info = responses::read_info(file, name, hint);
   const responses::Info& in = m.info;
-  m.terms = static_cast<int>(file.get_int("terms"));
+  m.terms = file.get_int32("terms");
   if (m.terms < 1 || std::size_t(m.terms) > in.window())
     throw Error(name + ": attribute 'terms' must be 1..K*K", hint);
-  m.transform.id = static_cast<int>(file.get_int("transform_id"));
+  m.transform.id = file.get_int32("transform_id");
   if (m.transform.id < 0 || m.transform.id > 3)
     throw Error(name + ": unknown transform ID " + std::to_string(m.transform.id), hint);
   const auto mx = file.get_doubles("channel_max");

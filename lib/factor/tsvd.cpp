@@ -229,7 +229,7 @@ io::CommitResult write_tsvd_model(const std::filesystem::path& path, const TsvdM
   const responses::Info& in = m.info;
   io::AtomicFile out(path);
   {
-    h5::File f = h5::File::create(out.temp_path());
+    h5::File f = h5::File::create(out.temp_path(), out.destination());
     f.set("schema", kSchema);
     f.set("rank", m.rank);
     f.set("captured", std::vector<double>(m.captured.begin(), m.captured.end()));
@@ -257,7 +257,7 @@ TsvdModelData read_tsvd_model(const std::filesystem::path& path) {
   TsvdModelData m;
   m.info = responses::read_info(f, name, hint);
   const responses::Info& in = m.info;
-  m.rank = static_cast<int>(f.get_int("rank"));
+  m.rank = f.get_int32("rank");
   const std::size_t n = m.points(), kk = in.window();
   if (m.rank < 1 || std::size_t(m.rank) > std::min(n, kk))
     throw Error(name + ": attribute 'rank' is outside 1..min(N, K^2)", hint);

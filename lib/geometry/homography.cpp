@@ -7,9 +7,11 @@
 #include <complex>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <opencv2/calib3d.hpp>
 
 #include "geometry/dots.h"
+#include "io/manifest.h"
 #include "util/error.h"
 
 namespace tl::geometry {
@@ -479,12 +481,13 @@ cv::Matx33d matrix_from(const io::Json& j, const std::string& field, const std::
 }
 
 Size size_from(const io::Json& doc, const std::string& field, const std::string& source) {
-  if (!doc.contains(field) || !doc[field].is_array() || doc[field].size() != 2 ||
-      !doc[field][0].is_number_integer() || !doc[field][1].is_number_integer() ||
-      doc[field][0].get<int>() < 1 || doc[field][1].get<int>() < 1)
-    throw Error(quote(source) + ": " + field + " must be [width, height]",
+  const bool pair = doc.contains(field) && doc[field].is_array() && doc[field].size() == 2;
+  const std::optional<int> w = pair ? io::json_int(doc[field][0], 1) : std::nullopt,
+                           h = pair ? io::json_int(doc[field][1], 1) : std::nullopt;
+  if (!w || !h)
+    throw Error(quote(source) + ": " + field + " must be [width, height], each at least 1",
                 "rewrite it with homography-fit");
-  return {doc[field][0].get<int>(), doc[field][1].get<int>()};
+  return {*w, *h};
 }
 
 }  // namespace

@@ -121,7 +121,7 @@ io::CommitResult write_black(const fs::path& path, const BlackLevel& black) {
                 "measure it from at least 2 brackets");
   io::AtomicFile out(path);
   {
-    h5::File f = h5::File::create(out.temp_path());
+    h5::File f = h5::File::create(out.temp_path(), out.destination());
     f.set("schema", kSchema);
     f.set("cfa", camera::cfa_name(black.cfa));
     f.set("width", black.width);
@@ -157,13 +157,13 @@ BlackLevel read_black(const fs::path& path) {
   } catch (const Error& e) {
     throw Error(name + ": " + e.what(), e.hint());
   }
-  b.width = static_cast<int>(f.get_int("width"));
-  b.height = static_cast<int>(f.get_int("height"));
-  b.bit_depth = static_cast<int>(f.get_int("bit_depth"));
+  b.width = f.get_int32("width");
+  b.height = f.get_int32("height");
+  b.bit_depth = f.get_int32("bit_depth", 1, 16);
   b.camera_model = f.get_string("camera_model");
   b.camera_serial = f.get_string("camera_serial");
-  b.count = static_cast<int>(f.get_int("count"));
-  b.saturation = static_cast<int>(f.get_int("saturation_dn"));
+  b.count = f.get_int32("count");
+  b.saturation = f.get_int32("saturation_dn", 0, 65535);
   b.noise_floor = f.get_double("noise_floor_dn");
   if (f.get_string("units") != "DN/s")
     throw Error(name + " holds its black level in " + quote(f.get_string("units")) + ", not DN/s",

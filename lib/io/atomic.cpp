@@ -2,6 +2,9 @@
 
 #include <fcntl.h>
 #include <signal.h>
+#include <stdio.h>
+#include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -56,13 +59,29 @@ void sweep_stale_temporaries(const fs::path& dest) {
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(parent_or_dot(dest), ec)) {
     const std::string name = entry.path().filename().string();
-    if (name.rfind(prefix, 0) != 0) continue;
-    const std::string rest = name.substr(prefix.size());
+    // Also a temporary's own temporary (a writer's AtomicFile over a FileGroup's temporary).
+    const std::size_t at = name.rfind(prefix, 0) == 0         ? prefix.size()
+                           : name.rfind("." + prefix, 0) == 0 ? prefix.size() + 1
+                                                              : std::string::npos;
+    if (at == std::string::npos) continue;
+    const std::string rest = name.substr(at);
     const auto dash = rest.find('-');
     if (dash == std::string::npos) continue;
     const pid_t pid = static_cast<pid_t>(std::atol(rest.substr(0, dash).c_str()));
-    if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH) fs::remove(entry.path(), ec);
+    // A staging folder (AtomicFolder) as well as a file.
+    if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH) fs::remove_all(entry.path(), ec);
   }
+}
+
+// AtomicFolder carries files over in one swap; a subfolder it could not.
+void refuse_subfolders(const fs::path& dir) {
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(dir, ec))
+    if (entry.is_directory(ec) && !entry.is_symlink(ec))
+      throw Error("output folder " + quote(dir.string()) + " holds a folder " +
+                      quote(entry.path().filename().string()) +
+                      ", which would not be replaced with the rest",
+                  "write into a folder of its own");
 }
 
 }  // namespace
@@ -90,15 +109,20 @@ AtomicFile::~AtomicFile() {
   }
 }
 
-CommitResult AtomicFile::commit() {
+bool AtomicFile::prepare() const {
   if (done_) throw Error("internal: " + quote(destination_.string()) + " committed twice");
   std::error_code ec;
   if (!fs::exists(temp_, ec))
     throw Error("internal: nothing was written to the temporary file for " +
                 quote(destination_.string()));
   fsync_path(temp_, false);
+  return same_contents(temp_, destination_);
+}
+
+CommitResult AtomicFile::finish(bool unchanged, bool sync_folder) {
+  std::error_code ec;
   done_ = true;
-  if (same_contents(temp_, destination_)) {
+  if (unchanged) {
     fs::remove(temp_, ec);
     return CommitResult::kUnchanged;
   }
@@ -108,8 +132,165 @@ CommitResult AtomicFile::commit() {
     throw Error("cannot move the new " + quote(destination_.string()) + " into place: " + why,
                 "check the output folder");
   }
-  fsync_path(parent_or_dot(destination_), true);
+  if (sync_folder) fsync_path(parent_or_dot(destination_), true);
   return CommitResult::kWritten;
+}
+
+CommitResult AtomicFile::commit() { return finish(prepare(), /*sync_folder=*/true); }
+
+const fs::path& FileGroup::add(const fs::path& destination) {
+  for (const auto& f : files_)
+    if (f->destination() == destination)
+      throw Error("internal: " + quote(destination.string()) + " added twice");
+  files_.push_back(std::make_unique<AtomicFile>(destination));
+  return files_.back()->temp_path();
+}
+
+const fs::path& FileGroup::temp(const fs::path& destination) const {
+  for (const auto& f : files_)
+    if (f->destination() == destination) return f->temp_path();
+  throw Error("internal: " + quote(destination.string()) + " is not in the group");
+}
+
+void FileGroup::commit() {
+  // Everything that takes time (syncs, comparisons) first, then the renames one after another.
+  std::vector<bool> unchanged;
+  for (const auto& f : files_) unchanged.push_back(f->prepare());
+  std::vector<fs::path> folders;
+  for (std::size_t i = 0; i < files_.size(); ++i) {
+    if (unchanged[i]) continue;
+    files_[i]->finish(false, /*sync_folder=*/false);
+    const fs::path folder = parent_or_dot(files_[i]->destination());
+    if (std::find(folders.begin(), folders.end(), folder) == folders.end())
+      folders.push_back(folder);
+  }
+  for (std::size_t i = 0; i < files_.size(); ++i)
+    if (unchanged[i]) files_[i]->finish(true, false);
+  for (const fs::path& folder : folders) fsync_path(folder, true);
+}
+
+AtomicFolder::AtomicFolder(fs::path destination) : destination_(std::move(destination)) {
+  while (!destination_.empty() && destination_.filename().empty())
+    destination_ = destination_.parent_path();  // "out/material/" -> "out/material"
+  if (destination_.empty() || destination_ == "." || destination_ == "..")
+    throw UsageError("output folder " + quote(destination_.string()) + " has no name of its own",
+                     "give a folder name, e.g. out/material");
+  std::error_code ec;
+  if (fs::exists(destination_, ec) && !fs::is_directory(destination_, ec))
+    throw Error("output " + quote(destination_.string()) + " exists and is not a folder",
+                "choose another output path");
+  const fs::path parent = parent_or_dot(destination_);
+  fs::create_directories(parent, ec);
+  if (ec)
+    throw Error("cannot create output folder " + quote(destination_.string()) + ": " +
+                    ec.message(),
+                "choose another output path");
+  if (::access(parent.c_str(), W_OK) != 0)
+    throw Error("folder " + quote(parent.string()) + " is not writable",
+                "choose another output path or fix its permissions");
+  lock_ = ::open(parent.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (lock_ < 0 || ::flock(lock_, LOCK_EX) != 0)
+    throw Error("cannot lock folder " + quote(parent.string()) + ": " + errno_text(),
+                "choose another output path");
+  try {
+    if (fs::is_directory(destination_, ec)) refuse_subfolders(destination_);
+    sweep_stale_temporaries(destination_);
+    stage_ = unique_temp_beside(destination_);
+    if (::mkdir(stage_.c_str(), 0777) != 0)
+      throw Error("cannot create a folder in " + quote(parent.string()) + ": " + errno_text(),
+                  "check that the disk is not full and the folder is writable");
+  } catch (...) {
+    ::close(lock_);  // no destructor runs for a constructor that throws
+    throw;
+  }
+}
+
+AtomicFolder::~AtomicFolder() {
+  if (!done_) {
+    std::error_code ec;
+    fs::remove_all(stage_, ec);
+  }
+  if (lock_ >= 0) ::close(lock_);  // releases the lock
+}
+
+void AtomicFolder::carry(const std::string& name) {
+  std::error_code ec;
+  const fs::path old = destination_ / name;
+  if (fs::is_regular_file(old, ec) && ::link(old.c_str(), (stage_ / name).c_str()) != 0)
+    fs::copy_file(old, stage_ / name, fs::copy_options::overwrite_existing, ec);
+}
+
+bool AtomicFolder::unchanged(const std::string& name) const {
+  return same_contents(stage_ / name, destination_ / name);
+}
+
+std::vector<std::string> AtomicFolder::stale(const std::vector<std::string>& previous) const {
+  std::vector<std::string> out;
+  std::error_code ec;
+  for (const std::string& name : previous) {
+    if (name.empty() || name[0] == '.' || name.find('/') != std::string::npos) continue;
+    if (!fs::exists(fs::symlink_status(stage_ / name, ec)) &&
+        fs::exists(fs::symlink_status(destination_ / name, ec)) &&
+        std::find(out.begin(), out.end(), name) == out.end())
+      out.push_back(name);
+  }
+  return out;
+}
+
+void AtomicFolder::commit(const std::vector<std::string>& drop) {
+  if (done_) throw Error("internal: " + quote(destination_.string()) + " committed twice");
+  const std::string check = "check that the disk is not full and the folder is writable";
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(stage_)) {
+    if (!entry.is_regular_file(ec))
+      throw Error("internal: " + quote(entry.path().string()) + " is not a file");
+    fsync_path(entry.path(), false);
+  }
+  const bool replace = fs::is_directory(destination_, ec);
+  if (replace) {
+    // Hard links, not copies: a carried-over or unchanged file keeps its inode and mtime.
+    const auto link_into_stage = [&](const fs::path& old, const fs::path& staged) {
+      if (fs::equivalent(old, staged, ec)) return;  // carried already (carry())
+      const fs::path tmp = stage_ / ".link";
+      fs::remove(tmp, ec);
+      if (::link(old.c_str(), tmp.c_str()) != 0) {
+        fs::copy_file(old, tmp, fs::copy_options::overwrite_existing, ec);  // no hard links
+        if (ec)
+          throw Error("cannot carry " + quote(old.string()) + " over: " + ec.message(), check);
+      }
+      if (::rename(tmp.c_str(), staged.c_str()) != 0)
+        throw Error("cannot carry " + quote(old.string()) + " over: " + errno_text(), check);
+    };
+    refuse_subfolders(destination_);
+    for (const auto& entry : fs::directory_iterator(destination_)) {
+      const std::string name = entry.path().filename().string();
+      const fs::path staged = stage_ / name;
+      if (fs::exists(fs::symlink_status(staged, ec))) {
+        if (same_contents(staged, entry.path())) link_into_stage(entry.path(), staged);
+      } else if (std::find(drop.begin(), drop.end(), name) == drop.end()) {
+        link_into_stage(entry.path(), staged);
+      }
+    }
+    fs::permissions(stage_, fs::status(destination_).permissions(), ec);
+  }
+  fsync_path(stage_, true);
+  done_ = true;
+  if (!replace) {
+    if (::rename(stage_.c_str(), destination_.c_str()) != 0) {
+      const std::string why = errno_text();
+      fs::remove_all(stage_, ec);
+      throw Error("cannot move the new " + quote(destination_.string()) + " into place: " + why,
+                  "check the output folder");
+    }
+  } else if (::renameat2(AT_FDCWD, stage_.c_str(), AT_FDCWD, destination_.c_str(),
+                         RENAME_EXCHANGE) != 0) {
+    const std::string why = errno_text();
+    fs::remove_all(stage_, ec);
+    throw Error("cannot swap the new " + quote(destination_.string()) + " into place: " + why,
+                "write to a local filesystem (one that can exchange two folders in one rename)");
+  }
+  fsync_path(parent_or_dot(destination_), true);
+  fs::remove_all(stage_, ec);  // after the swap it holds the old folder
 }
 
 CommitResult write_file_atomic(const fs::path& destination, std::string_view bytes) {

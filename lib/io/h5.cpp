@@ -31,6 +31,15 @@ constexpr const char* kBug = "this is a bug in the tool; please report it";
 // HDF5 prints its error stack to stderr unless told not to, and in a thread-safe build (as
 // Debian's is) that setting belongs to each thread: hence thread_local, and calls from every
 // entry point a worker thread may use first.
+// HDF5's exit handler closes the files still open, and crashes (HDF5 1.10, H5F__close_cb) on
+// one whose H5Fclose failed, as it does on a full disk: the process would end in SIGSEGV after
+// reporting the error. Every file here is closed (or abandoned with its temporary) before the
+// process ends, so the handler has nothing to do; it is turned off before HDF5 starts.
+[[maybe_unused]] const bool kNoExitHandler = [] {
+  H5dont_atexit();
+  return true;
+}();
+
 void quiet_hdf5_errors() {
   static thread_local const bool quiet = [] {
     H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
@@ -52,6 +61,15 @@ std::string hdf5_reason() {
       },
       &reason);
   H5Eclear2(H5E_DEFAULT);
+  // A failed system call: "file write failed: time = ..., errno = 28, error message = 'No
+  // space left on device', buf = 0x..." says only its first words and the message to a user.
+  const std::size_t msg = reason.find("error message = '");
+  if (msg != std::string::npos) {
+    const std::size_t from = msg + 17, to = reason.find('\'', from);
+    const std::size_t colon = reason.find(':');
+    reason = reason.substr(0, std::min(colon, msg)) + ": " +
+             reason.substr(from, to == std::string::npos ? std::string::npos : to - from);
+  }
   return reason;
 }
 
@@ -527,6 +545,30 @@ std::int64_t Attributes::get_int(const std::string& name) const {
   return v[0];
 }
 
+namespace {
+int narrow(const StoredAttribute& a, std::int64_t v, int lo, int hi) {
+  if (v < lo || v > hi)
+    throw Error(a.context + " holds " + std::to_string(v) + ", outside " + std::to_string(lo) +
+                    ".." + std::to_string(hi),
+                kRightFile);
+  return static_cast<int>(v);
+}
+}  // namespace
+
+int Attributes::get_int32(const std::string& name, int lo, int hi) const {
+  const StoredAttribute a = open_attribute(owner_, context_, name);
+  const std::vector<std::int64_t> v = read_integers(a);
+  require_one(a);
+  return narrow(a, v[0], lo, hi);
+}
+
+std::vector<int> Attributes::get_int32s(const std::string& name, int lo, int hi) const {
+  const StoredAttribute a = open_attribute(owner_, context_, name);
+  std::vector<int> out;
+  for (std::int64_t v : read_integers(a)) out.push_back(narrow(a, v, lo, hi));
+  return out;
+}
+
 std::vector<double> Attributes::get_doubles(const std::string& name) const {
   return read_numbers<double>(open_attribute(owner_, context_, name), H5T_NATIVE_DOUBLE);
 }
@@ -604,12 +646,14 @@ template void Dataset::write_rows<std::int32_t>(std::size_t, std::size_t,
 
 // File ------------------------------------------------------------------------------------
 
-File::File(Handle h, fs::path path)
-    : Attributes(h.get(), quote(path.string())), handle_(std::move(h)), path_(std::move(path)) {}
+File::File(Handle h, fs::path path, const fs::path& shown)
+    : Attributes(h.get(), quote((shown.empty() ? path : shown).string())),
+      handle_(std::move(h)),
+      path_(std::move(path)) {}
 
-File File::create(const fs::path& path) {
+File File::create(const fs::path& path, const fs::path& shown) {
   quiet_hdf5_errors();
-  const std::string what = "cannot create " + quote(path.string());
+  const std::string what = "cannot create " + quote((shown.empty() ? path : shown).string());
   // The root group is made from the file creation list, which is a group creation list too.
   Handle fcpl = untimed(H5P_FILE_CREATE, what);
   // The 1.8 format checksums its metadata, so damage is reported instead of misread, and
@@ -619,7 +663,7 @@ File File::create(const fs::path& path) {
   Handle file(check(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), fapl.get()), what,
                     "check that the folder exists and is writable"),
               H5Fclose);
-  return File(std::move(file), path);
+  return File(std::move(file), path, shown);
 }
 
 File File::open(const fs::path& path) {

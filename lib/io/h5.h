@@ -15,6 +15,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <limits>
 #include <span>
 #include <string>
 #include <vector>
@@ -82,6 +83,13 @@ class Attributes {
   std::int64_t get_int(const std::string& name) const;
   std::vector<double> get_doubles(const std::string& name) const;
   std::vector<std::int64_t> get_ints(const std::string& name) const;
+  // The same, checked to lie in [lo, hi] (by default, to fit an int) before they are narrowed:
+  // a value outside throws tl::Error that quotes it and the range, so that a width of 2^40
+  // is reported as itself and not as the int it would wrap to.
+  int get_int32(const std::string& name, int lo = std::numeric_limits<int>::min(),
+                int hi = std::numeric_limits<int>::max()) const;
+  std::vector<int> get_int32s(const std::string& name, int lo = std::numeric_limits<int>::min(),
+                              int hi = std::numeric_limits<int>::max()) const;
 
  protected:
   Attributes(hid_t owner, std::string context) : owner_(owner), context_(std::move(context)) {}
@@ -139,7 +147,8 @@ class Dataset : public Attributes {
 class File : public Attributes {
  public:
   // Creates (truncating) a file for writing. Throws tl::Error when it cannot.
-  static File create(const fs::path& path);
+  // `shown`, when given, is the name messages use: the destination a temporary stands for.
+  static File create(const fs::path& path, const fs::path& shown = {});
   // Opens an existing file read-only. Throws tl::Error naming the file for a missing,
   // non-HDF5, corrupted or truncated file.
   static File open(const fs::path& path);
@@ -161,7 +170,7 @@ class File : public Attributes {
   void close();
 
  private:
-  File(Handle h, fs::path path);
+  File(Handle h, fs::path path, const fs::path& shown = {});
   Handle handle_;
   fs::path path_;
 };

@@ -432,6 +432,35 @@ TEST_F(H5Attributes, SetReplacesAnExistingAttribute) {
   EXPECT_EQ(f.get_ints("w"), std::vector<std::int64_t>{4});
 }
 
+TEST_F(H5Attributes, AFileWrittenAtATemporaryIsNamedByItsDestination) {
+  File f = File::create(dir_ / ".m.h5.tmp-1-abc", "out/m.h5");
+  EXPECT_THAT(error_message([&] { f.get_int("terms"); }),
+              HasSubstr("'out/m.h5' has no attribute 'terms'"));
+  EXPECT_EQ(f.path(), dir_ / ".m.h5.tmp-1-abc");
+  f.close();
+}
+
+TEST_F(H5Attributes, NarrowedIntegersAreCheckedAgainstTheirRange) {
+  const fs::path p = dir_ / "narrow.h5";
+  {
+    File f = File::create(p);
+    f.set("width", std::int64_t{1} << 40);
+    f.set("depth", 12);
+    f.set("roi", std::vector<std::int64_t>{0, -3, INT32_MAX, std::int64_t{INT32_MIN} - 1});
+    f.set("whole", 7.0);
+    f.close();
+  }
+  const File f = File::open(p);
+  EXPECT_EQ(f.get_int32("depth", 1, 16), 12);
+  EXPECT_EQ(f.get_int32("whole"), 7);
+  EXPECT_THAT(error_message([&] { f.get_int32("width"); }),
+              HasSubstr("attribute 'width' holds 1099511627776, outside -2147483648..2147483647"));
+  EXPECT_THAT(error_message([&] { f.get_int32("depth", 1, 8); }),
+              HasSubstr("attribute 'depth' holds 12, outside 1..8"));
+  EXPECT_THAT(error_message([&] { f.get_int32s("roi"); }), HasSubstr("holds -2147483649"));
+  EXPECT_THAT(error_message([&] { f.get_int32s("roi", 0); }), HasSubstr("holds -3, outside 0.."));
+}
+
 TEST_F(H5Attributes, MissingOrWrongKindThrowsNamingTheOwner) {
   const File f = File::open(write_small("kinds.h5"));
   const Dataset d = f.dataset("/x");

@@ -9,7 +9,33 @@
 
 namespace tl::io {
 
+std::optional<int> json_int(const Json& v, int lo, int hi) {
+  std::int64_t x = 0;
+  if (v.is_number_unsigned()) {
+    const std::uint64_t u = v.get<std::uint64_t>();
+    if (u > static_cast<std::uint64_t>(hi < 0 ? 0 : hi)) return std::nullopt;
+    x = static_cast<std::int64_t>(u);
+  } else if (v.is_number_integer()) {
+    x = v.get<std::int64_t>();
+  } else {
+    return std::nullopt;
+  }
+  if (x < lo || x > hi) return std::nullopt;
+  return static_cast<int>(x);
+}
+
 fs::path manifest_path(const fs::path& data) { return fs::path(data.string() + ".json"); }
+
+std::vector<std::string> manifest_outputs(const fs::path& manifest, const std::string& kind) {
+  std::vector<std::string> files;
+  try {
+    const Json old = read_manifest(manifest, kind);
+    for (const auto& o : old.at("outputs")) files.push_back(o.at("path").get<std::string>());
+  } catch (const std::exception&) {
+    // No usable earlier set: nothing to clean up.
+  }
+  return files;
+}
 
 Manifest::Manifest(std::string schema, std::string tool, std::vector<std::string> command,
                    Json params) {
@@ -28,20 +54,23 @@ void Manifest::add_input(const fs::path& path) {
   doc_["inputs"].push_back({{"path", path.string()}, {"hash", hash_file(path)}});
 }
 
-void Manifest::add_output(const fs::path& path, const std::vector<std::size_t>& shape,
-                          const std::string& dtype, const fs::path& relative_to) {
+namespace {
+
+Json output_entry(const std::string& path, const fs::path& contents,
+                  const std::vector<std::size_t>& shape, const std::string& dtype) {
   Json o;
-  o["path"] = relative_to.empty() ? path.string() : path.lexically_relative(relative_to).string();
-  o["hash"] = hash_file(path);
+  o["path"] = path;
+  o["hash"] = hash_file(contents);
   if (!shape.empty()) o["shape"] = shape;
   if (!dtype.empty()) o["dtype"] = dtype;
-  doc_["outputs"].push_back(std::move(o));
+  return o;
 }
 
-CommitResult Manifest::write(const fs::path& path) const {
+// The bytes of the manifest `doc` for `path`, or nullopt when the file there already equals
+// it up to `timing` (restat).
+std::optional<std::string> manifest_bytes(Json doc, const fs::path& path) {
   // What the process has used by now, whichever tool writes: the figures docs/performance.md
   // sums per stage. Timing, so a re-run that differs only here rewrites nothing.
-  Json doc = doc_;
   doc["timing"]["process_seconds"] = process_seconds();
   doc["timing"]["cpu_seconds"] = cpu_seconds();
   doc["timing"]["peak_rss_mb"] = peak_rss_mb();
@@ -52,12 +81,38 @@ CommitResult Manifest::write(const fs::path& path) const {
       Json now = doc;
       if (old.is_object()) old.erase("timing");
       now.erase("timing");
-      if (old == now) return CommitResult::kUnchanged;
+      if (old == now) return std::nullopt;
     } catch (const std::exception&) {
       // An unreadable old manifest is simply replaced.
     }
   }
-  return write_file_atomic(path, doc.dump(2) + "\n");
+  return doc.dump(2) + "\n";
+}
+
+}  // namespace
+
+void Manifest::add_output(const fs::path& path, const std::vector<std::size_t>& shape,
+                          const std::string& dtype, const fs::path& relative_to) {
+  doc_["outputs"].push_back(output_entry(
+      relative_to.empty() ? path.string() : path.lexically_relative(relative_to).string(), path,
+      shape, dtype));
+}
+
+void Manifest::add_output(const FileGroup& group, const fs::path& path,
+                          const std::vector<std::size_t>& shape, const std::string& dtype) {
+  doc_["outputs"].push_back(output_entry(path.string(), group.temp(path), shape, dtype));
+}
+
+CommitResult Manifest::write(const fs::path& path) const {
+  const std::optional<std::string> bytes = manifest_bytes(doc_, path);
+  return bytes ? write_file_atomic(path, *bytes) : CommitResult::kUnchanged;
+}
+
+CommitResult Manifest::stage(FileGroup& group, const fs::path& path) const {
+  const std::optional<std::string> bytes = manifest_bytes(doc_, path);
+  if (!bytes) return CommitResult::kUnchanged;
+  write_file_atomic(group.add(path), *bytes);
+  return CommitResult::kWritten;
 }
 
 Json read_manifest(const fs::path& path, const std::string& expected_kind, int max_version) {

@@ -13,7 +13,9 @@
 // Kinds add their own top-level fields (schemas/<kind>.schema.json).
 
 #include <filesystem>
+#include <limits>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -24,8 +26,19 @@ namespace tl::io {
 namespace fs = std::filesystem;
 using Json = nlohmann::ordered_json;
 
+// `v` as an int when it is a JSON integer in [lo, hi], else nullopt (a fraction, a string, or
+// a value out of range). nlohmann's get<int>() truncates 2.5 to 2 and wraps 2^40 to 0 without a
+// word, so every integer a reader takes from a file goes through this.
+std::optional<int> json_int(const Json& v, int lo = std::numeric_limits<int>::min(),
+                            int hi = std::numeric_limits<int>::max());
+
 // "X" -> "X.json".
 fs::path manifest_path(const fs::path& data);
+
+// The output paths an existing manifest of kind `kind` lists (those of the set a tool is about
+// to replace, so that the files the new set no longer has are removed); empty when there is no
+// such manifest or it cannot be read.
+std::vector<std::string> manifest_outputs(const fs::path& manifest, const std::string& kind);
 
 class Manifest {
  public:
@@ -40,6 +53,9 @@ class Manifest {
   // the manifest's folder when `relative_to` is given.
   void add_output(const fs::path& path, const std::vector<std::size_t>& shape = {},
                   const std::string& dtype = {}, const fs::path& relative_to = {});
+  // The same for an output of `group` not yet committed: its temporary is hashed.
+  void add_output(const FileGroup& group, const fs::path& path,
+                  const std::vector<std::size_t>& shape = {}, const std::string& dtype = {});
 
   Json& stats() { return doc_["stats"]; }
   Json& timing() { return doc_["timing"]; }
@@ -50,6 +66,9 @@ class Manifest {
   // Atomic write with restat: when the file exists and equals this manifest up to `timing`,
   // it is kept as it is (kUnchanged).
   CommitResult write(const fs::path& path) const;
+  // The same as the last file of `group`, committed with the rest: nothing is added when the
+  // existing file equals this manifest up to `timing` (it is kept, kUnchanged).
+  CommitResult stage(FileGroup& group, const fs::path& path) const;
 
  private:
   Json doc_;

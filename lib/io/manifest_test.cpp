@@ -58,6 +58,29 @@ TEST_F(ManifestTest, RestatIgnoresTimingOnly) {
   EXPECT_EQ(m.write(p), CommitResult::kWritten);
 }
 
+TEST_F(ManifestTest, StagedInAGroupHashesTheTemporariesAndKeepsRestat) {
+  const fs::path data = dir_ / "e.exr", sidecar = dir_ / "e.exr.json";
+  {
+    FileGroup g;
+    write_file_atomic(g.add(data), "pixels");
+    Manifest m("evaluation/1", "sss-eval");
+    m.add_output(g, data);
+    EXPECT_EQ(m.stage(g, sidecar), CommitResult::kWritten);
+    EXPECT_FALSE(fs::exists(sidecar));  // nothing in place before the commit
+    g.commit();
+  }
+  const Json written = read_manifest(sidecar, "evaluation");
+  EXPECT_EQ(written["outputs"][0]["path"], data.string());
+  EXPECT_EQ(written["outputs"][0]["hash"], hash_file(data));
+  FileGroup g;
+  write_file_atomic(g.add(data), "pixels");
+  Manifest m("evaluation/1", "sss-eval");
+  m.add_output(g, data);
+  m.timing()["seconds"] = 3.0;
+  EXPECT_EQ(m.stage(g, sidecar), CommitResult::kUnchanged);  // equal up to timing: kept
+  EXPECT_THROW(g.temp(sidecar), Error);
+}
+
 TEST_F(ManifestTest, RejectsNonJsonWrongKindAndNewerVersion) {
   write_file_atomic(dir_ / "text.json", "not json {");
   write_file_atomic(dir_ / "array.json", "[1, 2]");
@@ -80,6 +103,23 @@ TEST_F(ManifestTest, RejectsNonJsonWrongKindAndNewerVersion) {
   EXPECT_NE(message("malformed.json").find("malformed schema id"), std::string::npos);
   EXPECT_NE(message("missing.json").find("does not exist"), std::string::npos);
   EXPECT_NE(message("text.json").find("text.json"), std::string::npos);
+}
+
+TEST(JsonInt, TakesOnlyWholeNumbersInRange) {
+  const Json doc = Json::parse(
+      R"({"a": 7, "neg": -3, "half": 2.5, "whole": 3.0, "wide": 1099511627776,
+          "huge": 18446744073709551615, "text": "7", "none": null})");
+  EXPECT_EQ(json_int(doc["a"]), 7);
+  EXPECT_EQ(json_int(doc["neg"]), -3);
+  EXPECT_EQ(json_int(doc["a"], 1, 7), 7);
+  EXPECT_EQ(json_int(doc["a"], 8, 9), std::nullopt);
+  EXPECT_EQ(json_int(doc["neg"], 0), std::nullopt);
+  EXPECT_EQ(json_int(doc["half"]), std::nullopt);
+  EXPECT_EQ(json_int(doc["whole"]), std::nullopt);  // written as a fraction: not an integer
+  EXPECT_EQ(json_int(doc["wide"]), std::nullopt);
+  EXPECT_EQ(json_int(doc["huge"]), std::nullopt);
+  EXPECT_EQ(json_int(doc["text"]), std::nullopt);
+  EXPECT_EQ(json_int(doc["none"]), std::nullopt);
 }
 
 }  // namespace

@@ -49,12 +49,12 @@ void write_info(h5::File& file, const Info& info) {
 Info read_info(const h5::File& file, const std::string& name, const std::string& hint,
                bool white_balance_optional) {
   Info in;
-  in.width = static_cast<int>(file.get_int("width"));
-  in.height = static_cast<int>(file.get_int("height"));
-  in.kernel_size = static_cast<int>(file.get_int("kernel_size"));
-  const auto roi = file.get_ints("roi");
+  in.width = file.get_int32("width");
+  in.height = file.get_int32("height");
+  in.kernel_size = file.get_int32("kernel_size");
+  const auto roi = file.get_int32s("roi");
   if (roi.size() != 4) throw Error(name + ": attribute 'roi' must hold 4 numbers", hint);
-  in.roi = {int(roi[0]), int(roi[1]), int(roi[2]), int(roi[3])};
+  in.roi = {roi[0], roi[1], roi[2], roi[3]};
   in.pixel_pitch_mm = file.get_double("pixel_pitch_mm");
   if (!white_balance_optional || file.has("white_balance")) {
     const auto wb = file.get_doubles("white_balance");
@@ -68,7 +68,7 @@ Info read_info(const h5::File& file, const std::string& name, const std::string&
 Writer::Writer(const fs::path& path, const Info& info) : info_(info), out_(path) {
   if (std::string why; !info.IsValid(&why))
     throw Error("cannot write " + quote(path.string()) + ": " + why);
-  file_ = std::make_unique<h5::File>(h5::File::create(out_.temp_path()));
+  file_ = std::make_unique<h5::File>(h5::File::create(out_.temp_path(), out_.destination()));
   file_->set("schema", kSchema);
   write_info(*file_, info);
   // Chunks of one grid row, not compressed: responses are smooth-but-dense floats that deflate

@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <optional>
 
 #include "io/atomic.h"
+#include "io/manifest.h"
 #include "util/error.h"
 #include "util/rng.h"
 
@@ -62,8 +64,9 @@ class Fields_ {
   }
   int integer(const std::string& f) const {
     const io::Json& v = at(f);
-    if (!v.is_number_integer()) fail(f, "must be a whole number");
-    return v.get<int>();
+    const std::optional<int> i = io::json_int(v);
+    if (!i) fail(f, "must be a whole number that fits an int, got " + v.dump());
+    return *i;
   }
   int integer(const std::string& f, int fallback) const { return has(f) ? integer(f) : fallback; }
   std::uint64_t seed(const std::string& f, std::uint64_t fallback) const {
@@ -145,11 +148,12 @@ MapSpec parse_map(const Fields_& f) {
   }
   if (m.kind == "checker") {
     const io::Json& cells = f.at("cells");
-    if (!cells.is_array() || cells.size() != 2 || !cells[0].is_number_integer() ||
-        !cells[1].is_number_integer() || cells[0].get<int>() < 1 || cells[1].get<int>() < 1)
-      f.fail("cells", "must be [columns, rows] of the checkerboard, each at least 1");
-    m.cells_x = cells[0].get<int>();
-    m.cells_y = cells[1].get<int>();
+    const bool pair = cells.is_array() && cells.size() == 2;
+    const std::optional<int> x = pair ? io::json_int(cells[0], 1) : std::nullopt,
+                             y = pair ? io::json_int(cells[1], 1) : std::nullopt;
+    if (!x || !y) f.fail("cells", "must be [columns, rows] of the checkerboard, each at least 1");
+    m.cells_x = *x;
+    m.cells_y = *y;
   }
   m.angle_deg = f.number("angle_deg", 0);
   if (m.kind == "veins" || m.kind == "lines") {

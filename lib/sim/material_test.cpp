@@ -58,6 +58,12 @@ TEST(Material, BadDescriptionsNameTheFieldAndTheFile) {
             std::string::npos);
   EXPECT_NE(with([](io::Json& j) { j["kernel_size"] = 8; }).find("kernel_size must be odd"),
             std::string::npos);
+  EXPECT_NE(with([](io::Json& j) { j["kernel_size"] = std::int64_t{1} << 40; })
+                .find("kernel_size must be a whole number that fits an int, got 1099511627776"),
+            std::string::npos);
+  EXPECT_NE(with([](io::Json& j) { j["kernel_size"] = 15.5; })
+                .find("kernel_size must be a whole number that fits an int, got 15.5"),
+            std::string::npos);
   EXPECT_NE(with([](io::Json& j) { j.erase("grid"); }).find("grid is missing"), std::string::npos);
   EXPECT_NE(with([](io::Json& j) { j["basis"][1].erase("sigma_s_prime"); })
                 .find("basis[1].sigma_s_prime is missing"),

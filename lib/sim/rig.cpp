@@ -2,9 +2,11 @@
 
 #include <cmath>
 #include <fstream>
+#include <optional>
 #include <set>
 
 #include "io/atomic.h"
+#include "io/manifest.h"
 #include "util/error.h"
 #include "util/format.h"
 
@@ -109,10 +111,9 @@ class Section {
     return j_.at(key);
   }
   int to_int(const std::string& key, const io::Json& v) const {
-    if (!v.is_number_integer() || v.get<std::int64_t>() < INT32_MIN ||
-        v.get<std::int64_t>() > INT32_MAX)
-      fail(key, "must be a whole number, got " + v.dump());
-    return v.get<int>();
+    const std::optional<int> i = io::json_int(v);
+    if (!i) fail(key, "must be a whole number, got " + v.dump());
+    return *i;
   }
 
   const io::Json& j_;

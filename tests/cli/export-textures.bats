@@ -106,3 +106,15 @@ model() {
   assert_failure 1
   assert_output --partial "exists and is not a folder"
 }
+
+@test "killed at any moment (SIGKILL in a loop): the old textures or the new ones, whole" {
+  model
+  nmf t.h5 --clusters c.h5 -o m2.h5 --terms 2 --iterations 5 -q
+  export-textures m.h5 -o out -q
+  # Odd runs export 2 terms, even ones 4.
+  write() { exec export-textures "$( (( $1 % 2 )) && echo m2.h5 || echo m.h5)" -o out --overwrite -q; }
+  sigkill_loop 30 200 "assert_whole_set out/material.json" write
+  export-textures m.h5 -o out --overwrite -q
+  assert_whole_set out/material.json
+  [ -z "$(find . -maxdepth 1 -name '.out.tmp-*')" ]
+}

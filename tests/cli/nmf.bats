@@ -186,7 +186,7 @@ t = json.load(open('b.h5.json'))['timing']
 assert t['planned_memory_mb'] <= $budget, t"
 }
 
-@test "bad responses: T above the points, truncated file, NaN, negative, wrong kind" {
+@test "bad responses: T above the points, truncated file, NaN, negative, wrong kind, a width past int" {
   truth
   run nmf t.h5 -o x.h5 --terms 1025
   assert_failure 1
@@ -207,6 +207,11 @@ assert t['planned_memory_mb'] <= $budget, t"
   run nmf c.h5 -o x.h5
   assert_failure 1
   assert_output --partial "'c.h5' is not a responses file"
+  cp t.h5 wide.h5
+  /usr/bin/python3 -c "import h5py; h5py.File('wide.h5', 'r+').attrs['width'] = 2**40"
+  run nmf wide.h5 -o x.h5
+  assert_failure 1
+  assert_output --partial "nmf: error: 'wide.h5' attribute 'width' holds 1099511627776, outside -2147483648..2147483647; check that this is the right file"
   assert_not_exist x.h5
   run nmf t.h5 -o t.h5 --overwrite
   assert_failure 2

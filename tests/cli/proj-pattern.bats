@@ -143,6 +143,17 @@ assert m['inputs'][0]['path'] == 'params.json'"
   [ -z "$(find p -name '.*tmp*')" ]
 }
 
+@test "killed at any moment (SIGKILL in a loop): the old set or the new one, whole" {
+  proj-pattern "${small[@]}" -o p
+  # Odd runs write 25 grid patterns, even ones 49.
+  write() { exec proj-pattern "${small[@]}" --spacing $(( $1 % 2 ? 5 : 7 )) -o p --overwrite -q; }
+  sigkill_loop 30 200 "assert_whole_set p/patterns.json" write
+  proj-pattern "${small[@]}" -o p --overwrite -q
+  assert_whole_set p/patterns.json
+  # The killed runs' staging folders (hidden siblings of p) are swept by the next run.
+  [ -z "$(find . -maxdepth 1 -name '.p.tmp-*')" ]
+}
+
 @test "--progress reports on stderr; --quiet prints nothing" {
   run proj-pattern "${small[@]}" -o p --progress
   assert_success

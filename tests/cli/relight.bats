@@ -125,3 +125,20 @@ assert 0 < dots <= e['max'], (dots, e)"
   assert_failure 2
   assert_output --partial "exists; pass --overwrite"
 }
+
+@test "killed at any moment (SIGKILL in a loop): the image and preview whole; a complete run agrees with its manifest" {
+  sample
+  for image in white dots-0; do
+    relight t.h5 "pat/$image.png" -o lo.exr --preview lo.png --overwrite -q
+    mkdir "$image-run"
+    cp lo.exr lo.png "$image-run/"
+  done
+  write() {
+    exec relight t.h5 "pat/$( (( $1 % 2 )) && echo dots-0 || echo white).png" -o lo.exr --preview lo.png \
+      --overwrite -q
+  }
+  sigkill_loop 20 300 "assert_each_whole white-run dots-0-run lo.exr lo.png" write
+  relight t.h5 pat/white.png -o lo.exr --preview lo.png --overwrite -q
+  assert_recorded_hashes lo.exr.json
+  [ -z "$(find . -maxdepth 1 -name '.lo.*tmp-*')" ]
+}

@@ -181,3 +181,24 @@ PY
   assert_failure 2
   assert_output --partial "is also an input"
 }
+
+@test "killed at any moment (SIGKILL in a loop): every output whole; a complete run agrees with its manifest" {
+  rig-sim truth "$materials/checker4.json" -o truth.h5 -q
+  rig-sim truth "$materials/checker8.json" -o other.h5 -q
+  mkdir relit
+  outputs=(-o e.exr --json row.json --markdown table.md --relight-dir relit --name m --overwrite)
+  # The outputs of a complete run of each model, to tell a whole file from a torn one.
+  for model in truth other; do
+    sss-eval "$model.h5" truth.h5 "${outputs[@]}" -q
+    mkdir "$model-run"
+    cp -r e.exr row.json table.md relit "$model-run/"
+  done
+  files=(e.exr row.json table.md relit/*)
+  # Every file is renamed into place only once all are written, but the renames are one after
+  # another (docs/tools/sss-eval.md): each file is whole, a set is checked only when complete.
+  write() { exec sss-eval "$( (( $1 % 2 )) && echo other.h5 || echo truth.h5)" truth.h5 "${outputs[@]}" -q; }
+  sigkill_loop 20 800 'assert_each_whole truth-run other-run "${files[@]}"' write
+  sss-eval other.h5 truth.h5 "${outputs[@]}" -q
+  assert_recorded_hashes e.exr.json
+  [ -z "$(find . -name '.*.tmp-*')" ]
+}

@@ -26,3 +26,61 @@ validate() {
   /usr/bin/python3 "$TL_SOURCE_DIR/tests/validate_manifests.py" --strict \
     "$TL_SOURCE_DIR/schemas" "$@"
 }
+
+# assert_whole_set MANIFEST: the folder of MANIFEST holds exactly the files it lists, each with
+# the hash it records: a multi-file output replaced as one, never a mix of two sets.
+assert_whole_set() {
+  /usr/bin/python3 - "$1" <<'PY'
+import hashlib, json, os, sys
+manifest = sys.argv[1]
+folder = os.path.dirname(manifest) or "."
+listed = {o["path"]: o["hash"] for o in json.load(open(manifest))["outputs"]}
+present = sorted(os.listdir(folder))
+expected = sorted(list(listed) + [os.path.basename(manifest)])
+if present != expected:
+    sys.exit(f"{folder} holds {present}; its manifest lists {expected}")
+for path, digest in listed.items():
+    got = hashlib.sha256(open(os.path.join(folder, path), "rb").read()).hexdigest()
+    if not digest.endswith(got):
+        sys.exit(f"{path}: sha256 {got}, the manifest records {digest}")
+PY
+}
+
+# assert_recorded_hashes MANIFEST: every output MANIFEST lists (by its path as recorded,
+# relative to the current folder) holds the hash it records.
+assert_recorded_hashes() {
+  /usr/bin/python3 - "$1" <<'PY'
+import hashlib, json, sys
+for o in json.load(open(sys.argv[1]))["outputs"]:
+    got = hashlib.sha256(open(o["path"], "rb").read()).hexdigest()
+    if not o["hash"].endswith(got):
+        sys.exit(f"{o['path']}: sha256 {got}, {sys.argv[1]} records {o['hash']}")
+PY
+}
+
+# sigkill_loop N MAX_MS CHECK RUN: N times, starts `RUN i` in the background, SIGKILLs it after
+# a random 0 to MAX_MS milliseconds (unless it finished first) and runs CHECK, a command that
+# must hold whatever the moment of the kill was. RUN must `exec` the tool, so that the kill
+# reaches the tool and not only the subshell that runs RUN (which would leave the tool running
+# beside the next one).
+sigkill_loop() {
+  local n=$1 max_ms=$2 check=$3 run=$4 i pid
+  for i in $(seq 1 "$n"); do
+    "$run" "$i" &
+    pid=$!
+    sleep "$(awk -v r="$RANDOM" -v m="$max_ms" 'BEGIN { printf "%.3f", r / 32768 * m / 1000 }')"
+    kill -9 "$pid" 2>/dev/null || true
+    wait "$pid" 2>/dev/null || true
+    eval "$check" || { echo "after the kill of run $i: $check failed"; return 1; }
+  done
+}
+
+# assert_each_whole A B FILE...: every FILE holds the bytes of its copy under A or of its copy
+# under B (the outputs of two complete runs): nothing torn, whatever run it comes from.
+assert_each_whole() {
+  local a=$1 b=$2 f
+  shift 2
+  for f in "$@"; do
+    cmp -s "$f" "$a/$f" || cmp -s "$f" "$b/$f" || { echo "$f is neither run's"; return 1; }
+  done
+}

@@ -24,19 +24,6 @@ const char* kExamples =
     "  export-textures model-nmf.h5 --evaluation errors.exr --half -o textures\n"
     "      the same in half floats, with the relative-error map as error.exr\n";
 
-// Files an earlier export in `dir` listed, so that ones this export no longer has (fewer terms
-// or clusters) are removed.
-std::vector<std::string> previous_files(const fs::path& manifest) {
-  std::vector<std::string> files;
-  try {
-    const io::Json old = io::read_manifest(manifest, "textures");
-    for (const auto& o : old.at("outputs")) files.push_back(o.at("path").get<std::string>());
-  } catch (const std::exception&) {
-    // No usable earlier export: nothing to clean up.
-  }
-  return files;
-}
-
 io::Json channel_stats(const exr::Image& image) {
   io::Json mean = io::Json::array(), max = io::Json::array();
   const std::size_t n = std::size_t(image.width) * image.height;
@@ -107,20 +94,13 @@ int main(int argc, char** argv) {
           "relative error of each response against the evaluation's reference: Y over the grid";
 
     textures::check_pixel_type(set, type);
-    fs::create_directories(dir, ec);
-    if (ec)
-      throw Error("cannot create output folder " + quote(dir.string()) + ": " + ec.message(),
-                  "choose another output path");
-    io::check_output(manifest, true, {model_path, evaluation_path, params});
-    textures::write_textures(dir, set, type, scaled(progress, 0.8, 1));
-    std::set<std::string> current;
-    for (const auto& t : set.textures) current.insert(t.file);
-    int removed = 0;
-    for (const std::string& old : previous_files(manifest)) {
-      // Only plain file names of this folder: a doctored manifest must not delete elsewhere.
-      if (old.empty() || old.find('/') != std::string::npos || old[0] == '.') continue;
-      if (!current.count(old) && fs::remove(dir / old, ec)) ++removed;
-    }
+    io::check_not_input(manifest, {model_path, evaluation_path, params});
+    // The textures and material.json are replaced as one folder: a kill at any moment leaves
+    // the old set or the new one, never new textures beside the old material.json.
+    io::AtomicFolder folder(dir);
+    const fs::path stage = folder.stage();
+    textures::write_textures(stage, set, type, scaled(progress, 0.8, 1));
+    const std::vector<std::string> stale = folder.stale(io::manifest_outputs(manifest, "textures"));
 
     io::Manifest m = tool.manifest("textures/1");
     m.add_input(model_path);
@@ -131,19 +111,21 @@ int main(int argc, char** argv) {
     if (!params.empty()) m.add_input(params);
     for (const auto& t : set.textures) {
       const std::size_t c = std::size_t(t.image.channels);
-      m.add_output(dir / t.file, {std::size_t(t.image.height), std::size_t(t.image.width), c},
-                   t.exact || !half ? "float32" : "half", dir);
+      m.add_output(stage / t.file, {std::size_t(t.image.height), std::size_t(t.image.width), c},
+                   t.exact || !half ? "float32" : "half", stage);
     }
     const io::Json description = textures::material_description(info, set, type);
     for (const auto& [k, v] : description.items()) m[k] = v;
     m.stats() = {{"textures", set.textures.size()},
                  {"factored_bytes", model->factored_bytes()},
                  {"albedo", albedo_stats},
-                 {"removed", removed}};
+                 {"removed", stale.size()}};
     if (!evaluation_path.empty()) m.stats()["relative_error"] = error_stats;
     m.timing()["seconds"] =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    m.write(manifest);
+    folder.carry("material.json");  // restat: kept when equal to the old one up to timing
+    m.write(stage / "material.json");
+    folder.commit(stale);
     tool.note(std::to_string(set.textures.size()) + " textures and material.json in " +
               dir.string());
   });

@@ -18,18 +18,6 @@ const char* kExamples =
     "  proj-pattern --params capture.json -o patterns --overwrite\n"
     "      the same with the options kept in a JSON file, e.g. {\"spacing\": 21}\n";
 
-// Files the previous set in `dir` listed, so that ones this set no longer has are removed.
-std::vector<std::string> previous_files(const fs::path& manifest) {
-  std::vector<std::string> files;
-  try {
-    const io::Json old = io::read_manifest(manifest, "patterns");
-    for (const auto& o : old.at("outputs")) files.push_back(o.at("path").get<std::string>());
-  } catch (const std::exception&) {
-    // No usable earlier set: nothing to clean up.
-  }
-  return files;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -67,20 +55,16 @@ int main(int argc, char** argv) {
     if (fs::exists(manifest, ec) && !tool.standard().overwrite)
       throw UsageError("output " + quote(dir.string()) + " already holds a pattern set",
                        "pass --overwrite to replace it");
-    if (fs::exists(dir, ec) && !fs::is_directory(dir, ec))
-      throw Error("output " + quote(dir.string()) + " exists and is not a folder",
-                  "choose another output path");
-    fs::create_directories(dir, ec);
-    if (ec)
-      throw Error("cannot create output folder " + quote(dir.string()) + ": " + ec.message(),
-                  "choose another output path");
-    io::check_output(manifest, true);
-
-    const auto stats = acquire::write_pattern_images(set, dir, previous_files(manifest),
-                                                     tool.progress());
+    // The images and patterns.json are replaced as one folder: a kill at any moment leaves
+    // the old set or the new one, never new images under the old patterns.json.
+    io::AtomicFolder folder(dir);
+    std::vector<std::string> stale;
+    const auto stats = acquire::write_pattern_images(set, folder, io::manifest_outputs(manifest, "patterns"),
+                                                     stale, tool.progress());
     io::Manifest m = tool.manifest("patterns/1");
     if (!params.empty()) m.add_input(params);
-    for (const auto& p : set.patterns) m.add_output(dir / p.file(), {}, {}, dir);
+    for (const auto& p : set.patterns)
+      m.add_output(folder.stage() / p.file(), {}, {}, folder.stage());
     io::Json fields;
     acquire::to_json(set, fields);
     for (auto& [k, v] : fields.items()) m[k] = v;
@@ -94,7 +78,9 @@ int main(int argc, char** argv) {
                  {"removed", stats.removed}};
     m.timing()["seconds"] =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    m.write(manifest);
+    folder.carry("patterns.json");  // restat: kept when equal to the old one up to timing
+    m.write(folder.stage() / "patterns.json");
+    folder.commit(stale);
     tool.note(std::to_string(set.patterns.size()) + " patterns in " + dir.string() + " (" +
               std::to_string(stats.written) + " written, " + std::to_string(stats.unchanged) +
               " unchanged)");

@@ -85,17 +85,20 @@ int main(int argc, char** argv) {
     lo.attributes["method"] = model->method();
     exr::WriteOptions wo;
     wo.pixel_type = half ? exr::PixelType::kHalf : exr::PixelType::kFloat;
-    exr::write(out, lo, wo);
-    if (!preview_path.empty()) render::write_preview(preview_path, lo);
+    // The image, its preview and the manifest are written before any is renamed into place
+    // (io::FileGroup): a kill while they are written leaves the old set.
+    io::FileGroup outputs;
+    exr::write(outputs.add(out), lo, wo);
+    if (!preview_path.empty()) render::write_preview(outputs.add(preview_path), lo);
 
     io::Manifest m = tool.manifest("relight/1");
     m.add_input(model_path);
     m.add_input(image_path);
     if (!compare_path.empty()) m.add_input(compare_path);
     if (!params.empty()) m.add_input(params);
-    m.add_output(out, {std::size_t(info.height), std::size_t(info.width), 3},
+    m.add_output(outputs, out, {std::size_t(info.height), std::size_t(info.width), 3},
                  half ? "half" : "float32");
-    if (!preview_path.empty()) m.add_output(preview_path);
+    if (!preview_path.empty()) m.add_output(outputs, preview_path);
     m["method"] = model->method();
     m["grid"] = {info.width, info.height};
     m["roi"] = {info.roi.x, info.roi.y, info.roi.w, info.roi.h};
@@ -115,7 +118,8 @@ int main(int argc, char** argv) {
                               {"peak", cmp->peak}};
     m.timing()["seconds"] =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    m.write(io::manifest_path(out));
+    m.stage(outputs, io::manifest_path(out));
+    outputs.commit();
     if (cmp)
       tool.note("relative error " + format_number(cmp->relative_error) + " (RMSE " + format_number(cmp->rmse) +
                 ") against " + compare_path.string());

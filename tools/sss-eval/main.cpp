@@ -117,10 +117,13 @@ int main(int argc, char** argv) {
       relit = render::evaluate_relighting(*model, *reference_model, projections, {}, scaled(progress, 0.5, 1));
     }
 
+    // Every file, the manifest last, is written to its temporary before any is renamed into
+    // place (io::FileGroup): a kill while they are written leaves the old set.
+    io::FileGroup outputs;
     exr::Image map(e.width, e.height, 1);
     map.pixels = e.error_map;
     map.attributes["quantity"] = "relative error ||R - R~|| / ||R|| per response";
-    exr::write(out, map);
+    exr::write(outputs.add(out), map);
 
     io::Json row = factor::evaluation_json(e, name, model_path.string(), reference_path.string());
     row["relighting"] = relit ? render::relighting_json(*relit) : io::Json(nullptr);
@@ -131,8 +134,8 @@ int main(int argc, char** argv) {
         const double white = render::preview_white(pair.reference);
         for (const auto& [suffix, image] : {std::pair{"reference", &pair.reference}, std::pair{"model", &pair.model}}) {
           const fs::path base = relight_dir / (pair.name + "-" + suffix);
-          exr::write(base.string() + ".exr", *image);
-          render::write_preview(base.string() + ".png", *image, white);
+          exr::write(outputs.add(base.string() + ".exr"), *image);
+          render::write_preview(outputs.add(base.string() + ".png"), *image, white);
           relit_files.push_back(base.string() + ".exr");
           relit_files.push_back(base.string() + ".png");
         }
@@ -140,12 +143,12 @@ int main(int argc, char** argv) {
     if (json_stdout)
       std::cout << row.dump(2) << "\n";
     else if (!json_path.empty())
-      io::write_file_atomic(json_path, row.dump(2) + "\n");
+      io::write_file_atomic(outputs.add(json_path), row.dump(2) + "\n");
     if (!markdown_path.empty()) {
       std::error_code ec;
       const std::string old =
           fs::exists(markdown_path, ec) ? io::read_file(markdown_path) : std::string();
-      io::write_file_atomic(markdown_path,
+      io::write_file_atomic(outputs.add(markdown_path),
                             factor::upsert_markdown_row(
                                 old, markdown_path.string(), name,
                                 factor::markdown_row(e, name,
@@ -156,10 +159,10 @@ int main(int argc, char** argv) {
     m.add_input(model_path);
     m.add_input(reference_path);
     if (!tool.standard().params_file.empty()) m.add_input(tool.standard().params_file);
-    m.add_output(out, {std::size_t(e.height), std::size_t(e.width)}, "float32");
-    if (!json_path.empty() && !json_stdout) m.add_output(json_path);
-    if (!markdown_path.empty()) m.add_output(markdown_path);
-    for (const auto& f : relit_files) m.add_output(f);
+    m.add_output(outputs, out, {std::size_t(e.height), std::size_t(e.width)}, "float32");
+    if (!json_path.empty() && !json_stdout) m.add_output(outputs, json_path);
+    if (!markdown_path.empty()) m.add_output(outputs, markdown_path);
+    for (const auto& f : relit_files) m.add_output(outputs, f);
     for (const auto& [pname, file] : images) m.add_input(file);
     m["name"] = name;
     m["method"] = e.method;
@@ -171,7 +174,8 @@ int main(int argc, char** argv) {
     m.stats() = stats;
     m.timing()["seconds"] =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    m.write(io::manifest_path(out));
+    m.stage(outputs, io::manifest_path(out));
+    outputs.commit();
     tool.note(name + ": relative error " + std::to_string(e.relative_min) + " / " +
               std::to_string(e.relative_avg) + " / " + std::to_string(e.relative_max) + ", ratio " +
               factor::ratio_string(e.ratio) +
