@@ -53,8 +53,20 @@ performance: build
 # The main job: the marble example end to end on the virtual rig (examples/marble/Makefile:
 # ground truth, calibration and acquisition captures, HDR, demosaic, homography, responses,
 # cluster, nmf, svd-ga, textures, relighting, evaluation), ending with report.md and
-# report.json in $(DEMO_OUT). A re-run redoes only what changed.
-demo: build
+# report.json in $(DEMO_OUT). A re-run redoes only what changed. One run per DEMO_OUT at a
+# time: the run holds $(DEMO_OUT)/.lock (flock), and a second one on the same folder refuses
+# at once, before building anything. make cannot name files with spaces: such a DEMO_OUT is
+# refused too.
+demo_space := make demo: error: DEMO_OUT '$(DEMO_OUT)' holds a space, which make cannot name files with; choose a folder without one
+demo_busy := make demo: error: another make demo is writing $(DEMO_OUT); wait for it to finish or pass another DEMO_OUT
+demo:
+	@[[ "$(DEMO_OUT)" != *" "* ]] || { echo "$(demo_space)" >&2; exit 2; }
+	@mkdir -p $(DEMO_OUT)
+	@flock --nonblock --conflict-exit-code 75 $(DEMO_OUT)/.lock $(MAKE) --no-print-directory \
+	  demo-locked || { rc=$$?; [[ $$rc != 75 ]] || echo "$(demo_busy)" >&2; exit $$rc; }
+
+.PHONY: demo-locked
+demo-locked: build
 	$(MAKE) --no-print-directory -f examples/marble/Makefile OUT=$(abspath $(DEMO_OUT)) \
 	  BIN=$(abspath $(BUILD))/bin PROGRESS=--progress -j$(JOBS)
 	@cat $(DEMO_OUT)/report.md

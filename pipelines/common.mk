@@ -12,6 +12,9 @@ MAKEFLAGS += --warn-undefined-variables --no-builtin-rules
 TL_ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))..)
 BIN ?= $(TL_ROOT)/build/bin
 OUT ?= out/acquisition
+ifneq ($(words $(OUT)),1)
+$(error OUT '$(OUT)' is empty or holds a space, which make cannot name files with; choose a folder without one)
+endif
 SEED ?= 1
 # --progress makes the long steps (captures, nmf, svd-ga) draw progress on stderr.
 PROGRESS ?=
