@@ -27,9 +27,9 @@ find_package(OpenSSL REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenEXR 3 REQUIRED)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs highgui calib3d)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs calib3d)
 pkg_check_modules(ARAVIS REQUIRED IMPORTED_TARGET aravis-0.8)
-# The projector window checks its X display with xcb before highgui (Qt) would abort on it.
+# The projector window is drawn with xcb, not a toolkit (lib/acquire/projectors.cpp says why).
 pkg_check_modules(XCB REQUIRED IMPORTED_TARGET xcb)
 find_package(Ceres 2 REQUIRED)
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -76,7 +76,8 @@ enable_testing()
 file(GLOB_RECURSE TL_TEST_SOURCES CONFIGURE_DEPENDS lib/*_test.cpp)
 list(FILTER TL_TEST_SOURCES EXCLUDE REGEX "/aravis_[a-z_]*_test\\.cpp$")
 add_executable(unit_tests ${TL_TEST_SOURCES})
-target_link_libraries(unit_tests PRIVATE translucent GTest::gtest GTest::gtest_main GTest::gmock)
+target_link_libraries(unit_tests PRIVATE translucent GTest::gtest GTest::gtest_main GTest::gmock
+  PkgConfig::XCB)
 target_include_directories(unit_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 
 include(GoogleTest)

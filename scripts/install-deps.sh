@@ -20,6 +20,8 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libpng-dev
   bats bats-support bats-assert bats-file jq
+  # the projector window's tests: an X server without a screen, screenshots, PNGs in Python
+  xvfb x11-apps python3-pil
   python3 python3-jsonschema
   # make results: scikit-learn's NMF as the outside anchor (scripts/sklearn_nmf.py), the curve
   python3-numpy python3-h5py python3-sklearn python3-matplotlib

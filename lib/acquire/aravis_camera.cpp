@@ -163,6 +163,7 @@ struct AravisCamera::Impl {
   std::string id, model, serial, format_name;
   const Layout* layout = nullptr;
   Rect region;
+  Size sensor;
   double exposure_s = 0, exposure_min_s = 0, exposure_max_s = 0;
   bool acquiring = false;
   bool unreachable = false;    // a control command went unanswered
@@ -406,13 +407,14 @@ void AravisCamera::Impl::choose_pixel_format() {
 
 void AravisCamera::Impl::set_region() {
   ArvCamera* cam = camera.get();
+  gint lo = 0, wmax = 0, hmax = 0;
+  command("reading the sensor size", [&](GError** e) {
+    arv_camera_get_width_bounds(cam, &lo, &wmax, e);
+    if (!*e) arv_camera_get_height_bounds(cam, &lo, &hmax, e);
+  });
+  sensor = {wmax, hmax};
   Rect want = opt.roi;
   if (want.empty()) {
-    gint lo = 0, wmax = 0, hmax = 0;
-    command("reading the sensor size", [&](GError** e) {
-      arv_camera_get_width_bounds(cam, &lo, &wmax, e);
-      if (!*e) arv_camera_get_height_bounds(cam, &lo, &hmax, e);
-    });
     want = {0, 0, wmax, hmax};
   } else if (layout->cfa != camera::Cfa::kMono && (want.x % 2 || want.y % 2)) {
     throw Error("ROI " + to_string(want) + " starts at an odd pixel",
@@ -570,6 +572,9 @@ Size AravisCamera::resolution() const {
 }
 double AravisCamera::exposure() const {
   return impl_->exposure_s;
+}
+Size AravisCamera::sensor_size() const {
+  return impl_->sensor;
 }
 const std::string& AravisCamera::device_id() const {
   return impl_->id;

@@ -93,6 +93,8 @@ class AravisCamera : public Camera {
   double exposure() const override;
   Frame grab() override;
 
+  // The whole sensor (WidthMax x HeightMax), whatever the region of interest.
+  Size sensor_size() const;
   const std::string& device_id() const;
   std::string pixel_format() const;  // e.g. "BayerRG8"
   // Stream counters since opening (Aravis' own statistics).

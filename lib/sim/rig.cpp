@@ -87,6 +87,10 @@ class Section {
     for (std::size_t i = 0; i < N; ++i) out[i] = to_int(key, v[i]);
     return out;
   }
+  template <std::size_t N>
+  std::array<int, N> integers_or(const std::string& key, std::array<int, N> fallback) {
+    return has(key) ? integers<N>(key, get(key)) : fallback;
+  }
   Size size(const std::string& key) {
     const auto a = integers<2>(key, required(key));
     return {a[0], a[1]};
@@ -172,7 +176,8 @@ CameraOptions read_camera(Section s) {
     s.fail("device", "applies to aravis cameras only; remove it");
   c.model = s.string("model", c.model);
   c.serial = s.string("serial", c.serial);
-  c.resolution = s.size("resolution");
+  c.resolution = c.kind == CameraKind::kAravis && !s.has("resolution") ? Size{}
+                                                                      : s.size("resolution");
   c.bit_depth = s.integer("bit_depth", c.bit_depth);
   c.cfa = read_cfa(s);
   c.sensitivity = s.number("sensitivity", c.sensitivity);
@@ -222,8 +227,10 @@ ProjectorOptions read_projector(Section s) {
   } else {
     s.fail("kind", "is " + quote(kind) + "; use virtual, window or none");
   }
-  if (p.kind != ProjectorKind::kWindow && s.has("display"))
-    s.fail("display", "applies to window projectors only; remove it");
+  for (const char* key : {"display", "position"})
+    if (p.kind != ProjectorKind::kWindow && s.has(key))
+      s.fail(key, "applies to window projectors only; remove it");
+  p.position = s.integers_or<2>("position", p.position);
   p.resolution = s.size("resolution");
   p.refresh_hz = s.number("refresh_hz", p.refresh_hz);
   p.white = s.numbers<3>("white", p.white);
@@ -348,10 +355,12 @@ bool CameraOptions::IsValid(std::string* error) const {
     return false;
   };
   auto nonnegative = [](double v) { return std::isfinite(v) && v >= 0; };
-  if (resolution.w < 1 || resolution.h < 1 || resolution.w > 65536 || resolution.h > 65536)
+  const bool reported = kind == CameraKind::kAravis && resolution == Size{};
+  if (!reported &&
+      (resolution.w < 1 || resolution.h < 1 || resolution.w > 65536 || resolution.h > 65536))
     return fail("resolution",
                 "is " + to_string(resolution) + "; it must be [W, H] with W, H in 1..65536");
-  if (cfa != camera::Cfa::kMono && (resolution.w % 2 || resolution.h % 2))
+  if (!reported && cfa != camera::Cfa::kMono && (resolution.w % 2 || resolution.h % 2))
     return fail("resolution",
                 "is " + to_string(resolution) +
                     "; a colour filter array tiles 2x2 blocks, so W and H must be even");
@@ -403,6 +412,9 @@ bool ProjectorOptions::IsValid(std::string* error) const {
                 "is " + to_string(resolution) + "; it must be [W, H] with W, H in 1..65536");
   if (!(std::isfinite(refresh_hz) && refresh_hz > 0))
     return fail("refresh_hz", "is " + format_number(refresh_hz) + "; it must be > 0");
+  if (position[0] < 0 || position[1] < 0)
+    return fail("position", "is [" + std::to_string(position[0]) + ", " +
+                                std::to_string(position[1]) + "]; it must be >= 0 (pixels on the screen)");
   if (kind != ProjectorKind::kVirtual) return true;
   for (int c = 0; c < 3; ++c)
     if (!(std::isfinite(white[c]) && white[c] > 0))
@@ -461,6 +473,9 @@ bool RigOptions::IsValid(std::string* error) const {
     return fail("geometry.roi is " + to_string(roi) +
                 "; it must be a non-empty rectangle inside the " + to_string(projector.resolution) +
                 " projector");
+  // A camera that reports its own size (an aravis one whose rig file leaves it out): the
+  // geometry is only the virtual rig's, so nothing here depends on it.
+  if (camera.resolution == Size{}) return scene_valid(error);
   const cv::Matx33d h = homography();
   if (!finite_all(h)) return fail("geometry.matrix holds a value that is not a finite number");
   // Singularity, independent of the images' pixel scales: condition of H between coordinates
@@ -496,6 +511,14 @@ bool RigOptions::IsValid(std::string* error) const {
                   ") lands at (" + format_number(x) + ", " + format_number(y) +
                   ")); lower geometry.scale, move geometry.translation or shrink geometry.roi");
   }
+  return scene_valid(error);
+}
+
+bool RigOptions::scene_valid(std::string* error) const {
+  auto fail = [error](const std::string& why) {
+    *error = why;
+    return false;
+  };
   for (int ch = 0; ch < 3; ++ch)
     if (!(std::isfinite(scene.cover_albedo[ch]) && scene.cover_albedo[ch] >= 0 &&
           scene.cover_albedo[ch] <= 1))
@@ -546,7 +569,7 @@ io::Json rig_to_json(const RigOptions& rig) {
   if (c.kind == CameraKind::kAravis) cam["device"] = c.device;
   cam["model"] = c.model;
   cam["serial"] = c.serial;
-  cam["resolution"] = {c.resolution.w, c.resolution.h};
+  if (c.resolution != Size{}) cam["resolution"] = {c.resolution.w, c.resolution.h};
   cam["bit_depth"] = c.bit_depth;
   cam["cfa"] = camera::cfa_name(c.cfa);
   cam["sensitivity"] = c.sensitivity;
@@ -570,7 +593,10 @@ io::Json rig_to_json(const RigOptions& rig) {
   const ProjectorOptions& p = rig.projector;
   io::Json& proj = doc["projector"];
   proj["kind"] = kind_name(p.kind);
-  if (p.kind == ProjectorKind::kWindow) proj["display"] = p.display;
+  if (p.kind == ProjectorKind::kWindow) {
+    proj["display"] = p.display;
+    proj["position"] = p.position;
+  }
   proj["resolution"] = {p.resolution.w, p.resolution.h};
   proj["refresh_hz"] = p.refresh_hz;
   proj["white"] = p.white;

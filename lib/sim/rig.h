@@ -55,6 +55,8 @@ struct CameraOptions {
   std::string device;  // aravis: the GenICam device id
   std::string model = "translucent virtual camera";
   std::string serial = "VC-0001";  // also seeds the fixed per-pixel gain pattern
+  // The whole sensor. An aravis camera reports its own, so its rig file may leave it out
+  // ({0, 0} here); cam-bracket checks a given one against the camera.
   Size resolution{1392, 1040};
   int bit_depth = 10;  // 8..16; saturation at 2^bit_depth - 1
   camera::Cfa cfa = camera::Cfa::kRGGB;
@@ -88,6 +90,8 @@ struct CameraOptions {
 struct ProjectorOptions {
   ProjectorKind kind = ProjectorKind::kVirtual;
   std::string display;  // window: the display to open the fullscreen window on
+  // window: the top-left pixel of the projector's monitor on that display's screen.
+  std::array<int, 2> position{0, 0};
   Size resolution{1024, 768};
   double refresh_hz = 30;
   // Light of a full-white pixel at the projector's centre, per channel (not neutral: a lamp
@@ -154,6 +158,9 @@ struct RigOptions {
   // ROI off the camera or beyond the horizon). False with a message naming the field
   // ("camera.read_noise_dn is -1; it must be >= 0").
   bool IsValid(std::string* error) const;
+
+ private:
+  bool scene_valid(std::string* error) const;
 };
 
 // Reads and checks a rig file. Throws tl::Error naming the file, the field and what to do for

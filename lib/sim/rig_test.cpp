@@ -160,6 +160,8 @@ TEST(Rig, BadRigFilesNameTheFileAndTheField) {
        "camera.device"},
       {"window without display", [](io::Json& d) { d["projector"]["kind"] = "window"; },
        "projector.display"},
+      {"position on a virtual projector", [](io::Json& d) { d["projector"]["position"] = {0, 0}; },
+       "projector.position applies to window projectors only"},
       {"sample without responses", [](io::Json& d) { d["scene"]["kind"] = "sample"; },
        "scene.responses"},
       {"geometry without scale or matrix", [](io::Json& d) { d["geometry"].erase("scale"); },
@@ -236,16 +238,29 @@ TEST(Rig, UnreadableRigFilesSayWhatToDo) {
   } catch (const Error& e) {
     EXPECT_NE(std::string(e.what()).find("not valid JSON"), std::string::npos) << e.what();
   }
-  // Real hardware kinds parse (their drivers come later) and keep their device fields.
+  // Real hardware kinds parse and keep their device fields.
   io::Json doc = small_doc();
   doc["camera"]["kind"] = "aravis";
   doc["camera"]["device"] = "Basler-12345";
   doc["projector"] = {{"kind", "window"}, {"display", ":0.1"}, {"resolution", {256, 192}}};
-  const RigOptions r = rig_from_json(doc, "hw.json");
+  RigOptions r = rig_from_json(doc, "hw.json");
   EXPECT_EQ(r.camera.kind, CameraKind::kAravis);
   EXPECT_EQ(r.camera.device, "Basler-12345");
   EXPECT_EQ(r.projector.kind, ProjectorKind::kWindow);
   EXPECT_EQ(r.projector.display, ":0.1");
+  EXPECT_EQ(r.projector.position, (std::array<int, 2>{0, 0}));
+  // A real camera reports its sensor, so the rig file may leave it out; the window's position
+  // on its screen is kept.
+  doc["camera"].erase("resolution");
+  doc["projector"]["position"] = {1920, 0};
+  r = rig_from_json(doc, "hw.json");
+  EXPECT_EQ(r.camera.resolution, Size{});
+  EXPECT_EQ(r.projector.position, (std::array<int, 2>{1920, 0}));
+  const RigOptions again = rig_from_json(rig_to_json(r), "again.json");
+  EXPECT_FALSE(rig_to_json(again)["camera"].contains("resolution"));
+  EXPECT_EQ(again.projector.position, r.projector.position);
+  doc["projector"]["position"] = {-5, 0};
+  EXPECT_THROW(rig_from_json(doc, "hw.json"), Error);
 }
 
 }  // namespace

@@ -7,7 +7,8 @@ load test_helper
 rigs="$TL_SOURCE_DIR/examples/rigs"
 materials="$TL_SOURCE_DIR/examples/materials"
 
-# A pattern set for the small rig's 256x192 projector, and the fake camera's rig file.
+# A pattern set for the small rig's 256x192 projector, and the fake camera's rig file (no
+# camera.resolution: the camera reports its sensor).
 make_patterns() {
   proj-pattern --projector 256x192 --roi 96,64,32,32 --dot-roi 0,0,256,192 --spacing 15 \
     --dot-spacing 24 -o p -q
@@ -16,8 +17,7 @@ make_patterns() {
 aravis_rig() {
   cat > aravis.json <<JSON
 {"schema": "rig/1",
- "camera": {"kind": "aravis", "device": "Aravis-Fake-TLBATS", "resolution": [512, 512],
-            "bit_depth": 8, "cfa": "RGGB"},
+ "camera": {"kind": "aravis", "device": "Aravis-Fake-TLBATS", "bit_depth": 8, "cfa": "RGGB"},
  "projector": {"kind": "none", "resolution": [256, 192], "refresh_hz": 30},
  "geometry": {"scale": 1.5}}
 JSON
@@ -43,7 +43,28 @@ stop_camera() {
   exec 9>&-
 }
 
+# Starts an X server with two screens: the operator's (0, 640x480) and the projector's (1,
+# 640x400); sets `display`. Skips where Xvfb cannot start.
+start_xvfb() {
+  command -v Xvfb > /dev/null || skip "Xvfb is not installed (scripts/install-deps.sh installs it)"
+  : > displayfd
+  Xvfb -displayfd 3 -nolisten tcp -br -screen 0 640x480x24 -screen 1 640x400x24 \
+    3> displayfd 2> xvfb.log &
+  xvfb_pid=$!
+  for _ in $(seq 100); do
+    [[ $(< displayfd) == *[0-9] && $(wc -l < displayfd) -ge 1 ]] && break
+    kill -0 "$xvfb_pid" 2> /dev/null || skip "Xvfb cannot start here: $(tail -n 3 xvfb.log)"
+    sleep 0.1
+  done
+  display=":$(head -n 1 displayfd)"
+  [[ $display != ":" ]] || skip "Xvfb did not report its display within 10 s"
+}
+
 teardown() {
+  if [[ -n ${xvfb_pid:-} ]]; then
+    kill "$xvfb_pid" 2> /dev/null || true
+    wait "$xvfb_pid" 2> /dev/null || true
+  fi
   stop_camera
   /usr/bin/python3 "$TL_SOURCE_DIR/tests/validate_manifests.py" --manifests \
     "$TL_SOURCE_DIR/schemas" "$BATS_TEST_TMPDIR"
@@ -184,4 +205,66 @@ assert m['stats']['frames'] == 4 and m['stats']['retries'] > 0, m['stats']"
   start_camera
   run aravis_bracket -o second.h5
   assert_success
+}
+
+@test "aravis: the camera reports its sensor; a rig file that contradicts it is refused" {
+  make_patterns
+  aravis_rig
+  start_camera
+  # The fake camera's sensor is 2048 x 2048 (its default region is 512 x 512).
+  jq '.camera.resolution = [512, 512]' aravis.json > wrong.json
+  run cam-bracket --rig wrong.json --patterns p/patterns.json --pattern white \
+    --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 -o w.h5
+  assert_failure 1
+  assert_output --partial "the rig file gives camera.resolution 512x512, camera 'Aravis-Fake-TLBATS' reports a 2048x2048 sensor"
+  assert_output --partial "leave it out"
+  assert_not_exist w.h5
+  jq '.camera.resolution = [2048, 2048]' aravis.json > right.json
+  run cam-bracket --rig right.json --patterns p/patterns.json --pattern white \
+    --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 -o r.h5
+  assert_success
+  # A virtual camera has no device to ask: there the field is required.
+  jq 'del(.camera.resolution)' "$rigs/small.json" > virtual.json
+  run cam-bracket --rig virtual.json --patterns p/patterns.json --pattern white -o v.h5
+  assert_failure 1
+  assert_output --partial "camera.resolution"
+}
+
+@test "window projector: while the bracket is captured, its screen shows the pattern pixel for pixel" {
+  make_patterns
+  aravis_rig
+  start_xvfb
+  # The projector is screen 1 of the display, its monitor at 300, 150 on that screen.
+  jq --arg d "$display.1" '.projector = {"kind": "window", "display": $d, "position": [300, 150],
+    "resolution": [256, 192], "refresh_hz": 30}' aravis.json > window.json
+  start_camera
+  cam-bracket --rig window.json --patterns p/patterns.json --pattern grid-03-07 \
+    --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 1 -o g.h5 &
+  pid=$!
+  # Screenshots of both screens for as long as the tool runs: every one must be black (the
+  # window opens black) or the pattern file exactly, at its position, nothing else lit.
+  n=0
+  while kill -0 "$pid" 2> /dev/null; do
+    n=$((n + 1))
+    xwd -root -display "$display.1" -silent > "shot-$n.xwd" || break
+    xwd -root -display "$display.0" -silent > "operator-$n.xwd" || break
+  done
+  run wait "$pid"
+  assert_success
+  ((n >= 2))
+  run /usr/bin/python3 "$TL_SOURCE_DIR/tests/screen_shows.py" p/grid-03-07.png 300 150 shot-*.xwd
+  assert_success
+  assert_output --partial ": pattern"
+  run /usr/bin/python3 "$TL_SOURCE_DIR/tests/screen_shows.py" --black operator-*.xwd
+  assert_success
+  run sss-info --expect raw --require /frames:uint16:0,96,128 g.h5
+  assert_success
+
+  # A window that does not fit the projector's screen is refused before any capture.
+  jq '.projector.position = [500, 150]' window.json > off.json
+  run cam-bracket --rig off.json --patterns p/patterns.json --pattern white \
+    --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 -o off.h5
+  assert_failure 1
+  assert_output --partial "the projector's 256x192 window at 500, 150 does not fit on display '$display.1''s 640x400 screen"
+  assert_not_exist off.h5
 }

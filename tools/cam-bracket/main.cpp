@@ -65,10 +65,19 @@ RigDevices open_rig_devices(const sim::RigOptions& rig, std::uint64_t seed,
     d.virtual_rig = v.rig;
     return d;
   }
-  d.camera = std::make_shared<acquire::AravisCamera>(rig.camera.device, aravis);
+  auto camera = std::make_shared<acquire::AravisCamera>(rig.camera.device, aravis);
+  // The camera knows its sensor: a rig file need not say it, and must not contradict it.
+  if (rig.camera.resolution != Size{} && rig.camera.resolution != camera->sensor_size())
+    throw Error("the rig file gives camera.resolution " + to_string(rig.camera.resolution) +
+                    ", camera " + quote(camera->device_id()) + " reports a " +
+                    to_string(camera->sensor_size()) + " sensor",
+                "correct camera.resolution in the rig file, or leave it out: the camera reports it");
+  d.camera = camera;
   if (rig.projector.kind == sim::ProjectorKind::kWindow) {
     acquire::WindowProjectorOptions w;
     w.display = rig.projector.display;
+    w.x = rig.projector.position[0];
+    w.y = rig.projector.position[1];
     w.resolution = rig.projector.resolution;
     w.refresh_hz = rig.projector.refresh_hz;
     d.projector = std::make_shared<acquire::WindowProjector>(w);
