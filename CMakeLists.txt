@@ -20,6 +20,17 @@ if(TL_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
+# libFuzzer builds (`make fuzz`, clang only): everything instrumented for coverage and the
+# sanitizers; the harnesses (tests/fuzz) link libFuzzer's main().
+option(TL_FUZZ "Build the fuzz harnesses with libFuzzer (clang)" OFF)
+if(TL_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "TL_FUZZ needs clang (CXX=clang++-14); libFuzzer is part of clang")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 find_package(PkgConfig REQUIRED)
 find_package(OpenMP REQUIRED)
@@ -83,6 +94,28 @@ target_include_directories(unit_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 include(GoogleTest)
 gtest_discover_tests(unit_tests WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60
   PROPERTIES ENVIRONMENT "TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+
+# Fuzz harnesses: one per tests/fuzz/<name>.cpp, in build/fuzz. With TL_FUZZ each is a libFuzzer
+# binary (`make fuzz`); otherwise tests/fuzz/replay.cpp gives it a main() that runs its corpus
+# (tests/fuzz/corpus/<name>: seeds and every input that once was a finding) as a CTest test.
+file(GLOB TL_FUZZ_SOURCES CONFIGURE_DEPENDS tests/fuzz/*.cpp)
+list(FILTER TL_FUZZ_SOURCES EXCLUDE REGEX "/replay\\.cpp$")
+foreach(src ${TL_FUZZ_SOURCES})
+  get_filename_component(name ${src} NAME_WE)
+  if(TL_FUZZ)
+    add_executable(fuzz_${name} ${src})
+    target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
+    set(run -runs=0)
+  else()
+    add_executable(fuzz_${name} ${src} tests/fuzz/replay.cpp)
+    set(run)
+  endif()
+  target_link_libraries(fuzz_${name} PRIVATE translucent)
+  set_target_properties(fuzz_${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)
+  add_test(NAME fuzz.${name} COMMAND fuzz_${name} ${run} ${CMAKE_SOURCE_DIR}/tests/fuzz/corpus/${name})
+  list(APPEND TL_FUZZERS fuzz_${name})
+endforeach()
+add_custom_target(fuzzers DEPENDS ${TL_FUZZERS})
 
 # Test-support programs (tests/support/<name>.cpp): fixture writers the CLI suites call, built
 # with the tests into build/test-bin, kept off the tools' PATH entry and never installed.

@@ -11,7 +11,7 @@ JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 DEMO_OUT ?= out/demo
 
-.PHONY: all deps build test test-asan bench results performance demo format clean
+.PHONY: all deps build test test-asan fuzz bench results performance demo format clean
 
 all: build
 
@@ -32,6 +32,19 @@ test: build
 # The same suite under AddressSanitizer + UndefinedBehaviorSanitizer, in its own build folder.
 test-asan:
 	$(MAKE) test BUILD=build-asan CMAKE_FLAGS=-DTL_SANITIZE=ON
+
+# Fuzzing (docs/reliability.md): every harness of tests/fuzz under libFuzzer, FUZZ_SECONDS
+# each, JOBS at a time, in a clang build with AddressSanitizer and UBSan ($(FUZZ_BUILD)),
+# from the seeds in tests/fuzz/corpus. Findings land in $(FUZZ_BUILD)/fuzz-findings; once
+# fixed, a finding's input goes into tests/fuzz/corpus/<harness>, which CTest replays.
+FUZZ_SECONDS ?= 60
+FUZZ_BUILD ?= build-fuzz
+fuzz:
+	@scripts/install-deps.sh --check --fuzz 2>/dev/null || scripts/install-deps.sh --fuzz
+	@[[ -f $(FUZZ_BUILD)/CMakeCache.txt ]] || \
+	  CC=clang-14 CXX=clang++-14 cmake -S . -B $(FUZZ_BUILD) -DTL_FUZZ=ON
+	MAKEFLAGS= cmake --build $(FUZZ_BUILD) -j$(JOBS) --target fuzzers
+	scripts/fuzz.sh $(FUZZ_BUILD) $(FUZZ_SECONDS) $(JOBS)
 
 bench: build
 	MAKEFLAGS= cmake --build $(BUILD) -j$(JOBS) --target benchmarks
@@ -76,4 +89,4 @@ format:
 	clang-format -i $$(git ls-files '*.h' '*.cpp')
 
 clean:
-	rm -rf $(BUILD) build-asan
+	rm -rf $(BUILD) build-asan $(FUZZ_BUILD)

@@ -3,7 +3,20 @@
 # Idempotent: a second run installs nothing and makes no network access.
 #   scripts/install-deps.sh          install what is missing (needs root or sudo)
 #   scripts/install-deps.sh --check  exit 0 when nothing is missing, 1 otherwise
+#   --fuzz (with either)             also clang and libFuzzer, for make fuzz
 set -euo pipefail
+
+check=0 fuzz=0
+for arg in "$@"; do
+  case $arg in
+    --check) check=1 ;;
+    --fuzz) fuzz=1 ;;
+    *)
+      echo "install-deps: error: unknown option '$arg'; use --check and/or --fuzz" >&2
+      exit 2
+      ;;
+  esac
+done
 
 packages=(
   build-essential cmake pkg-config
@@ -27,13 +40,18 @@ packages=(
   python3-numpy python3-h5py python3-sklearn python3-matplotlib
 )
 
+if ((fuzz)); then
+  # make fuzz: clang 14 with libFuzzer and the sanitizer runtimes, and clang's OpenMP.
+  packages+=(clang-14 libclang-rt-14-dev libomp-14-dev)
+fi
+
 missing=()
 for p in "${packages[@]}"; do
   status=$(dpkg-query -W -f='${Status}' "$p" 2>/dev/null || true)
   [[ $status == "install ok installed" ]] || missing+=("$p")
 done
 
-if [[ ${1:-} == --check ]]; then
+if ((check)); then
   if ((${#missing[@]})); then
     echo "missing: ${missing[*]}" >&2
     exit 1

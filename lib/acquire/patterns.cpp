@@ -374,4 +374,18 @@ std::map<std::string, std::filesystem::path> dot_captures(const PatternSet& set,
   return out;
 }
 
+cv::Mat read_pattern_image(const std::filesystem::path& file, Size projector) {
+  const cv::Mat img = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
+  if (img.empty())
+    throw Error("cannot read pattern image " + quote(file.string()),
+                "re-create the pattern set with proj-pattern");
+  if ((img.type() != CV_8UC1 && img.type() != CV_16UC1) || img.cols != projector.w ||
+      img.rows != projector.h)
+    throw Error("pattern image " + quote(file.string()) + " is " + std::to_string(img.cols) + "x" +
+                    std::to_string(img.rows) + " " + cv::typeToString(img.type()) +
+                    ", the rig's projector is " + to_string(projector),
+                "make the pattern set for this projector (proj-pattern --projector)");
+  return img;
+}
+
 }  // namespace tl::acquire

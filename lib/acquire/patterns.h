@@ -85,6 +85,11 @@ cv::Mat render_pattern(const PatternSet& set, const Pattern& p);
 void to_json(const PatternSet& set, io::Json& out);
 PatternSet pattern_set_from_json(const io::Json& doc, const std::string& source);
 
+// Reads one pattern image (PNG, as proj-pattern wrote it) for a projector of `projector`
+// pixels: CV_8UC1 or CV_16UC1. Throws tl::Error naming the file when it cannot be read or is
+// another size or type.
+cv::Mat read_pattern_image(const std::filesystem::path& file, Size projector);
+
 // The captures of the dots patterns a calibration step reads: `id_files` ("ID=FILE", taken
 // first) and, with `dir`, DIR/<id>.exr for every other dots pattern of the set. Existence is
 // not checked. Throws tl::UsageError for a malformed ID=FILE (`example`, e.g.

@@ -185,9 +185,16 @@ WindowProjector::WindowProjector(const WindowProjectorOptions& opt)
                     std::uint16_t(res.h));
   m.gc = xcb_generate_id(m.c);
   xcb_create_gc(m.c, m.gc, m.pixmap, 0, nullptr);
-  // An invisible cursor: a 1x1 bitmap whose mask is empty.
+  // An invisible cursor: a 1x1 bitmap, cleared (a new pixmap's contents are undefined), as
+  // both its image and its empty mask.
   const xcb_pixmap_t bit = xcb_generate_id(m.c);
   xcb_create_pixmap(m.c, 1, bit, m.screen->root, 1, 1);
+  const xcb_gcontext_t clear = xcb_generate_id(m.c);
+  const std::uint32_t zero = 0;
+  xcb_create_gc(m.c, clear, bit, XCB_GC_FOREGROUND, &zero);
+  const xcb_rectangle_t pixel{0, 0, 1, 1};
+  xcb_poly_fill_rectangle(m.c, bit, clear, 1, &pixel);
+  xcb_free_gc(m.c, clear);
   m.cursor = xcb_generate_id(m.c);
   xcb_create_cursor(m.c, m.cursor, bit, bit, 0, 0, 0, 0, 0, 0, 0, 0);
   xcb_free_pixmap(m.c, bit);

@@ -56,8 +56,10 @@ class Xvfb {
     pid_ = fork();
     if (pid_ == 0) {
       close(fds[0]);
+      // -noreset: an X server resets when its last client leaves, refusing connections
+      // meanwhile; the tests connect one client after another.
       std::vector<std::string> args{"Xvfb", "-displayfd", std::to_string(fds[1]), "-nolisten",
-                                    "tcp", "-br"};
+                                    "tcp", "-br", "-noreset"};
       for (std::size_t i = 0; i < screens.size(); ++i)
         args.insert(args.end(), {"-screen", std::to_string(i), screens[i]});
       std::vector<char*> argv;

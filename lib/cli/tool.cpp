@@ -4,6 +4,7 @@
 #include <unistd.h>
 
 #include <iostream>
+#include <iterator>
 #include <opencv2/core/utility.hpp>
 #include <sstream>
 
@@ -25,10 +26,10 @@ class JsonConfig : public CLI::Config {
   std::vector<CLI::ConfigItem> from_config(std::istream& in) const override {
     io::Json doc;
     try {
-      doc = io::Json::parse(in);
-    } catch (const io::Json::parse_error& e) {
-      throw CLI::ConversionError("--params: the file is not valid JSON (at byte " +
-                                 std::to_string(e.byte) + ")");
+      doc = io::parse_json(std::string(std::istreambuf_iterator<char>(in), {}), "--params: the file",
+                           "");
+    } catch (const Error& e) {
+      throw CLI::ConversionError(e.what());
     }
     if (!doc.is_object())
       throw CLI::ConversionError("--params: the file must hold a JSON object of option values");

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "io/h5.h"
+#include "io/h5_memory.h"
 #include "util/error.h"
 
 namespace tl::factor {
@@ -87,7 +88,7 @@ Clusters read_clusters(const std::filesystem::path& path) {
   const std::string name = quote(path.string());
   const std::string hint = "pass a clusters.h5 written by cluster";
   std::error_code ec;
-  if (!std::filesystem::exists(path, ec))
+  if (!h5::MemoryImage::find(path) && !std::filesystem::exists(path, ec))
     throw Error("clusters file " + name + " does not exist", hint);
   const h5::File f = h5::File::open(path);
   if (!f.has("schema") || f.get_string("schema") != kSchema)

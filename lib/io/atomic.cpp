@@ -189,9 +189,12 @@ AtomicFolder::AtomicFolder(fs::path destination) : destination_(std::move(destin
     throw Error("folder " + quote(parent.string()) + " is not writable",
                 "choose another output path or fix its permissions");
   lock_ = ::open(parent.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (lock_ < 0 || ::flock(lock_, LOCK_EX) != 0)
-    throw Error("cannot lock folder " + quote(parent.string()) + ": " + errno_text(),
+  if (lock_ < 0 || ::flock(lock_, LOCK_EX) != 0) {
+    const std::string why = errno_text();
+    if (lock_ >= 0) ::close(lock_);  // no destructor runs for a constructor that throws
+    throw Error("cannot lock folder " + quote(parent.string()) + ": " + why,
                 "choose another output path");
+  }
   try {
     if (fs::is_directory(destination_, ec)) refuse_subfolders(destination_);
     sweep_stale_temporaries(destination_);

@@ -1,9 +1,11 @@
 #include "io/h5.h"
+#include "io/h5_memory.h"
 
 #include <algorithm>
 #include <charconv>
 #include <cmath>
 #include <functional>
+#include <map>
 #include <memory>
 #include <numeric>
 #include <optional>
@@ -666,21 +668,60 @@ File File::create(const fs::path& path, const fs::path& shown) {
   return File(std::move(file), path, shown);
 }
 
+namespace {
+
+std::map<fs::path, std::vector<std::uint8_t>>& memory_images() {
+  static std::map<fs::path, std::vector<std::uint8_t>> images;
+  return images;
+}
+
+// HDF5's signature, which a file holds at offset 0, 512, 1024, 2048, ... (a user block may
+// come first): H5Fis_hdf5 for an image in memory.
+bool has_hdf5_signature(const std::vector<std::uint8_t>& bytes) {
+  static constexpr std::uint8_t kSignature[8] = {0x89, 'H', 'D', 'F', '\r', '\n', 0x1a, '\n'};
+  for (std::size_t at = 0; at + 8 <= bytes.size(); at = at ? 2 * at : 512)
+    if (std::equal(kSignature, kSignature + 8, bytes.begin() + std::ptrdiff_t(at))) return true;
+  return false;
+}
+
+}  // namespace
+
+MemoryImage::MemoryImage(fs::path name, std::span<const std::uint8_t> bytes)
+    : name_(std::move(name)) {
+  memory_images()[name_].assign(bytes.begin(), bytes.end());
+}
+MemoryImage::~MemoryImage() { memory_images().erase(name_); }
+const std::vector<std::uint8_t>* MemoryImage::find(const fs::path& name) {
+  const auto it = memory_images().find(name);
+  return it == memory_images().end() ? nullptr : &it->second;
+}
+
 File File::open(const fs::path& path) {
   quiet_hdf5_errors();
   const std::string name = quote(path.string());
-  std::error_code ec;
-  const fs::file_status status = fs::status(path, ec);
-  if (!fs::exists(status)) throw Error(name + " does not exist", "check the path");
-  if (fs::is_directory(status))
-    throw Error(name + " is a folder, not an HDF5 file", "check the path");
-  if (fs::is_regular_file(status) && fs::file_size(path, ec) == 0 && !ec)
-    throw Error(name + " is empty (0 bytes), not an HDF5 file", kRecreate);
-
-  const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
-  if (is_hdf5 < 0) fail("cannot read " + name, "check that it is readable");
-  if (is_hdf5 == 0) throw Error(name + " is not an HDF5 file", kRightFile);
-  const hid_t id = H5Fopen(path.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
+  const std::vector<std::uint8_t>* image = MemoryImage::find(path);
+  Handle fapl;
+  if (image) {
+    if (image->empty()) throw Error(name + " is empty (0 bytes), not an HDF5 file", kRecreate);
+    if (!has_hdf5_signature(*image)) throw Error(name + " is not an HDF5 file", kRightFile);
+    fapl = Handle(check(H5Pcreate(H5P_FILE_ACCESS), "cannot read " + name, kBug), H5Pclose);
+    check(H5Pset_fapl_core(fapl.get(), 1 << 16, false), "cannot read " + name, kBug);
+    check(H5Pset_file_image(fapl.get(), const_cast<std::uint8_t*>(image->data()), image->size()),
+          "cannot read " + name, kBug);
+  } else {
+    std::error_code ec;
+    const fs::file_status status = fs::status(path, ec);
+    if (!fs::exists(status)) throw Error(name + " does not exist", "check the path");
+    if (fs::is_directory(status))
+      throw Error(name + " is a folder, not an HDF5 file", "check the path");
+    if (fs::is_regular_file(status) && fs::file_size(path, ec) == 0 && !ec)
+      throw Error(name + " is empty (0 bytes), not an HDF5 file", kRecreate);
+    const htri_t is_hdf5 = H5Fis_hdf5(path.c_str());
+    if (is_hdf5 < 0) fail("cannot read " + name, "check that it is readable");
+    if (is_hdf5 == 0) throw Error(name + " is not an HDF5 file", kRightFile);
+  }
+  const hid_t id =
+      H5Fopen(path.c_str(), H5F_ACC_RDONLY, image ? fapl.get() : hid_t(H5P_DEFAULT));
   if (id < 0) {
     // HDF5 compares the file's size with the end the superblock records, so a file cut short
     // fails here, before any data is read.

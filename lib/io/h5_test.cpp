@@ -1,4 +1,5 @@
 #include "io/h5.h"
+#include "io/h5_memory.h"
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -6,6 +7,7 @@
 
 #include <cstdint>
 #include <fstream>
+#include <iterator>
 #include <functional>
 #include <string>
 #include <thread>
@@ -761,6 +763,39 @@ TEST(H5Handle, ClosesOnResetAndMoveAssignment) {
   EXPECT_FALSE(a);
   EXPECT_EQ(H5Iis_valid(second), 0);
   a.reset();
+}
+
+// An image in memory opens by its name through the core driver, with the checks a file on disk
+// gets, and only while it is registered.
+TEST_F(H5Files, MemoryImagesOpenByNameWithTheChecksOfAFile) {
+  auto open_error = [](const fs::path& p) -> std::string {
+    try {
+      File::open(p);
+      return "opened";
+    } catch (const Error& e) {
+      return e.what();
+    }
+  };
+  const fs::path disk = write_small("disk.h5");
+  std::ifstream in(disk, std::ios::binary);
+  const std::vector<std::uint8_t> bytes{std::istreambuf_iterator<char>(in), {}};
+  {
+    const MemoryImage image("in-memory.h5", bytes);
+    const File f = File::open("in-memory.h5");
+    EXPECT_EQ(f.get_string("tool"), "h5_test");
+    const std::vector<float> x = f.dataset("/x").read_all<float>();
+    EXPECT_EQ(x, values<float>(40 * 4 * 3));
+  }
+  EXPECT_EQ(MemoryImage::find("in-memory.h5"), nullptr);
+  EXPECT_THAT(open_error("in-memory.h5"), HasSubstr("does not exist"));
+  auto message = [&](std::vector<std::uint8_t> b) {
+    const MemoryImage image("m.h5", b);
+    return open_error("m.h5");
+  };
+  EXPECT_THAT(message({}), HasSubstr("'m.h5' is empty (0 bytes), not an HDF5 file"));
+  EXPECT_THAT(message({'{', '}'}), HasSubstr("'m.h5' is not an HDF5 file"));
+  EXPECT_THAT(message({bytes.begin(), bytes.begin() + std::ptrdiff_t(bytes.size() / 2)}),
+              HasSubstr("is truncated"));
 }
 
 }  // namespace

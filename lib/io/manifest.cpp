@@ -115,19 +115,27 @@ CommitResult Manifest::stage(FileGroup& group, const fs::path& path) const {
   return CommitResult::kWritten;
 }
 
+Json parse_json(const std::string& text, const std::string& what, const std::string& hint) {
+  try {
+    return Json::parse(text);
+  } catch (const Json::parse_error& e) {
+    throw Error(what + " is not valid JSON (at byte " + std::to_string(e.byte) + ")", hint);
+  } catch (const Json::exception& e) {
+    // "[json.exception.out_of_range.406] number overflow parsing '1e999'": the reason only.
+    std::string why = e.what();
+    if (const auto end = why.find("] "); why.starts_with("[json.") && end != std::string::npos)
+      why.erase(0, end + 2);
+    throw Error(what + " is not valid JSON: " + why, hint);
+  }
+}
+
 Json read_manifest(const fs::path& path, const std::string& expected_kind, int max_version) {
   std::error_code ec;
   if (!fs::exists(path, ec))
     throw Error("manifest " + quote(path.string()) + " does not exist",
                 "every input needs the .json manifest its tool wrote beside it; re-run that tool");
-  Json doc;
-  try {
-    doc = Json::parse(read_file(path));
-  } catch (const Json::parse_error& e) {
-    throw Error("manifest " + quote(path.string()) + " is not valid JSON (at byte " +
-                    std::to_string(e.byte) + ")",
-                "re-run the tool that wrote it");
-  }
+  Json doc =
+      parse_json(read_file(path), "manifest " + quote(path.string()), "re-run the tool that wrote it");
   if (!doc.is_object() || !doc.contains("schema") || !doc["schema"].is_string())
     throw Error("manifest " + quote(path.string()) + " has no \"schema\" field",
                 "this is not a translucent manifest; re-run the tool that wrote it");

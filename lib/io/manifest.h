@@ -74,6 +74,11 @@ class Manifest {
   Json doc_;
 };
 
+// Parses JSON text. Every refusal is a tl::Error: "<what> is not valid JSON (at byte N)" for
+// bad syntax, "<what> is not valid JSON: <why>" for the rest (a number too large for a double,
+// invalid UTF-8), never one of nlohmann's own exception types.
+Json parse_json(const std::string& text, const std::string& what, const std::string& hint);
+
 // Reads the manifest `path` and checks that it is one: valid JSON, an object with a string
 // `schema` whose kind is `expected_kind` ("responses") at a version this build reads
 // (`max_version`). Throws tl::Error naming the file, what was found and what to do.

@@ -105,6 +105,24 @@ TEST_F(ManifestTest, RejectsNonJsonWrongKindAndNewerVersion) {
   EXPECT_NE(message("text.json").find("text.json"), std::string::npos);
 }
 
+// Found by fuzzing: a number past a double's range made nlohmann throw out_of_range, which
+// no reader caught. Every refusal is now a tl::Error.
+TEST(ParseJson, EveryRefusalIsAClearError) {
+  auto message = [](const std::string& text) -> std::string {
+    try {
+      parse_json(text, "'x.json'", "fix it");
+      return "parsed";
+    } catch (const Error& e) {
+      return std::string(e.what()) + "; " + e.hint();
+    }
+  };
+  EXPECT_EQ(message("{\"a\": 2e4991116}"),
+            "'x.json' is not valid JSON: number overflow parsing '2e4991116'; fix it");
+  EXPECT_EQ(message("{\"a\": }"), "'x.json' is not valid JSON (at byte 7); fix it");
+  EXPECT_EQ(message("\"\xff\""), "'x.json' is not valid JSON (at byte 2); fix it");
+  EXPECT_EQ(message("[1, 2]"), "parsed");
+}
+
 TEST(JsonInt, TakesOnlyWholeNumbersInRange) {
   const Json doc = Json::parse(
       R"({"a": 7, "neg": -3, "half": 2.5, "whole": 3.0, "wide": 1099511627776,

@@ -312,7 +312,13 @@ Material material_from_json(const io::Json& original, const std::string& source,
                   names.empty() ? "it defines no presets; leave out --preset"
                                 : "choose one of: " + join(names));
     }
-    for (const auto& [k, v] : (*presets)[preset].items()) doc[k] = v;
+    // A copy: a preset may set "presets" itself, and assigning that would free what is being
+    // iterated over.
+    const io::Json chosen = presets->at(preset);
+    if (!chosen.is_object())
+      throw Error(quote(source) + ": preset " + quote(preset) + " must be an object of fields",
+                  "fix the material description");
+    for (const auto& [k, v] : chosen.items()) doc[k] = v;
   }
   const Fields_ f(doc, "", source);
   const std::string schema = f.text("schema");
@@ -352,13 +358,8 @@ Material material_from_json(const io::Json& original, const std::string& source,
 }
 
 Material load_material(const std::filesystem::path& path, const std::string& preset) {
-  io::Json doc;
-  try {
-    doc = io::Json::parse(io::read_file(path));
-  } catch (const io::Json::parse_error& e) {
-    throw Error(quote(path.string()) + " is not valid JSON (at byte " + std::to_string(e.byte) + ")",
-                "fix the material description");
-  }
+  const io::Json doc =
+      io::parse_json(io::read_file(path), quote(path.string()), "fix the material description");
   return material_from_json(doc, path.string(), preset);
 }
 

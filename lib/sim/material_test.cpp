@@ -44,6 +44,18 @@ TEST(Material, ParsesAndAppliesPresets) {
             std::string::npos);
 }
 
+// Found by fuzzing: a preset that sets "presets" itself replaced the object being iterated
+// over (a use after free under AddressSanitizer). A preset that is not an object is refused.
+TEST(Material, APresetMayReplaceThePresetsAndMustBeAnObject) {
+  io::Json doc = checker();
+  doc["presets"]["big"]["presets"] = {{"other", {{"kernel_size", 9}}}};
+  const Material big = material_from_json(doc, "m.json", "big");
+  EXPECT_EQ(big.width, 64);
+  doc["presets"]["odd"] = 3;
+  EXPECT_NE(error_of(doc, "odd").find("preset 'odd' must be an object of fields"),
+            std::string::npos);
+}
+
 TEST(Material, BadDescriptionsNameTheFieldAndTheFile) {
   auto with = [](const std::function<void(io::Json&)>& edit) {
     io::Json j = checker();

@@ -549,14 +549,8 @@ RigOptions rig_from_json(const io::Json& doc, const std::string& source, const f
 }
 
 RigOptions read_rig(const fs::path& path) {
-  const std::string text = io::read_file(path);
-  io::Json doc;
-  try {
-    doc = io::Json::parse(text);
-  } catch (const io::Json::exception& e) {
-    throw Error(quote(path.string()) + " is not valid JSON (" + e.what() + ")",
-                "fix the rig file's syntax");
-  }
+  const io::Json doc =
+      io::parse_json(io::read_file(path), quote(path.string()), "fix the rig file's syntax");
   return rig_from_json(doc, path.string(), path.parent_path());
 }
 

@@ -48,7 +48,9 @@ stop_camera() {
 start_xvfb() {
   command -v Xvfb > /dev/null || skip "Xvfb is not installed (scripts/install-deps.sh installs it)"
   : > displayfd
-  Xvfb -displayfd 3 -nolisten tcp -br -screen 0 640x480x24 -screen 1 640x400x24 \
+  # -noreset: an X server resets when its last client leaves (each xwd is one), refusing
+  # connections meanwhile.
+  Xvfb -displayfd 3 -nolisten tcp -br -noreset -screen 0 640x480x24 -screen 1 640x400x24 \
     3> displayfd 2> xvfb.log &
   xvfb_pid=$!
   for _ in $(seq 100); do

@@ -1,7 +1,6 @@
 // cam-bracket: shows one projector pattern and captures an exposure bracket of raw frames.
 #include <chrono>
 #include <filesystem>
-#include <opencv2/imgcodecs.hpp>
 
 #include "acquire/aravis_camera.h"
 #include "acquire/bracket.h"
@@ -88,20 +87,6 @@ RigDevices open_rig_devices(const sim::RigOptions& rig, std::uint64_t seed,
   return d;
 }
 
-cv::Mat load_pattern(const fs::path& dir, const acquire::Pattern& p, Size projector) {
-  const fs::path file = dir / p.file();
-  const cv::Mat img = cv::imread(file.string(), cv::IMREAD_UNCHANGED);
-  if (img.empty())
-    throw Error("cannot read pattern image " + quote(file.string()),
-                "re-create the pattern set with proj-pattern");
-  if ((img.type() != CV_8UC1 && img.type() != CV_16UC1) || img.cols != projector.w ||
-      img.rows != projector.h)
-    throw Error("pattern image " + quote(file.string()) + " is " + std::to_string(img.cols) + "x" +
-                    std::to_string(img.rows) + ", the rig's projector is " + to_string(projector),
-                "make the pattern set for this projector (proj-pattern --projector)");
-  return img;
-}
-
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -165,8 +150,8 @@ int main(int argc, char** argv) {
     const io::Json pdoc = io::read_manifest(patterns_path, "patterns");
     const acquire::PatternSet set = acquire::pattern_set_from_json(pdoc, patterns_path.string());
     const acquire::Pattern& pattern = set.find(pattern_id);
-    const cv::Mat image =
-        load_pattern(patterns_path.parent_path(), pattern, rig.projector.resolution);
+    const cv::Mat image = acquire::read_pattern_image(patterns_path.parent_path() / pattern.file(),
+                                                      rig.projector.resolution);
 
     RigDevices dev =
         open_rig_devices(rig, capture_seed(tool.standard().seed, pattern_id, capture), arv, optics_cache);

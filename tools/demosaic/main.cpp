@@ -23,14 +23,9 @@ const char* kExamples =
 // The mosaic's own manifest, when it has one: recorded as an input, and refused when it
 // names another layout than the file does (one of them was not made for the other).
 void check_input_manifest(const fs::path& manifest, camera::Cfa cfa) {
-  io::Json doc;
-  try {
-    doc = io::Json::parse(io::read_file(manifest));
-  } catch (const io::Json::parse_error& e) {
-    throw Error("manifest " + quote(manifest.string()) + " is not valid JSON (at byte " +
-                    std::to_string(e.byte) + ")",
-                "re-run the tool that wrote the mosaic, or remove the broken manifest");
-  }
+  const io::Json doc =
+      io::parse_json(io::read_file(manifest), "manifest " + quote(manifest.string()),
+                     "re-run the tool that wrote the mosaic, or remove the broken manifest");
   if (doc.is_object() && doc.contains("cfa") && doc["cfa"].is_string() &&
       doc["cfa"].get<std::string>() != camera::cfa_name(cfa))
     throw Error("manifest " + quote(manifest.string()) + " says cfa " +
