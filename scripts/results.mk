@@ -44,11 +44,11 @@ RESULTS_CURVE ?= $(CURVE_$(RESULTS_PRESET))
 ifeq ($(RESULTS_PRESET),paper)
 RESULTS_DOC ?= docs/results.md
 RESULTS_BENCH ?= yes
-# knmf's sweeps: 3.6 s each on the paper-size marble at T = 15 and 10 s at T = 30 (docs/knmf.md;
-# about 200 would converge to a few percent of the metrics, some 4 hours for the whole run), so
-# the paper preset takes a budget (its manifests say where each run stopped) and the small one
-# the tool's default.
-RESULTS_KNMF_ITERATIONS ?= 50
+# knmf's sweeps: 3.6 s each on the paper-size marble at T = 15 and 10 s at T = 30 (docs/knmf.md).
+# 200 sweeps come within 6-7% of 400's metrics (bench/knmf-convergence.sh), at about 10,000 CPU
+# seconds for the whole run's knmf fits, so the paper preset takes that budget (its manifests
+# say where each run stopped) and the small one the tool's default.
+RESULTS_KNMF_ITERATIONS ?= 200
 else
 RESULTS_DOC ?= $(RESULTS_OUT)/results.md
 RESULTS_BENCH ?= no
