@@ -113,6 +113,8 @@ foreach(src ${TL_FUZZ_SOURCES})
   target_link_libraries(fuzz_${name} PRIVATE translucent)
   set_target_properties(fuzz_${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)
   add_test(NAME fuzz.${name} COMMAND fuzz_${name} ${run} ${CMAKE_SOURCE_DIR}/tests/fuzz/corpus/${name})
+  set_tests_properties(fuzz.${name} PROPERTIES
+    ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_SOURCE_DIR}/tests/fuzz/lsan.supp")
   list(APPEND TL_FUZZERS fuzz_${name})
 endforeach()
 add_custom_target(fuzzers DEPENDS ${TL_FUZZERS})

@@ -35,11 +35,20 @@ run_one() {
   mkdir -p "$corpus" "$findings" "$(dirname "$log")"
   # -timeout: one input taking longer is a finding; -rss_limit_mb: so is needing more memory.
   # stdout and stderr of the readers are closed (-close_fd_mask=3): tools' messages are noise.
+  # The HDF5 readers run without libFuzzer's leak check: HDF5 1.10 leaks the object header it
+  # was loading when that header is damaged (inside H5C_protect) and keeps freed memory on its
+  # free lists, so the check (run after every input that leaves more mallocs than frees)
+  # stopped each of them within 30 inputs on HDF5's own leaks. They check instead that every
+  # HDF5 object the reader opened is closed (tests/fuzz/harness.h).
+  local leaks=1
+  case $h in black | clusters | model | raw | responses) leaks=0 ;; esac
   TMPDIR=$(mktemp -d) "$build/fuzz/fuzz_$h" -max_total_time="$seconds" -timeout=10 \
-    -rss_limit_mb=2048 -print_final_stats=1 -close_fd_mask=3 \
+    -rss_limit_mb=2048 -print_final_stats=1 -close_fd_mask=3 -detect_leaks=$leaks \
     -artifact_prefix="$findings/" "$corpus" "$here/tests/fuzz/corpus/$h" > "$log" 2>&1 || true
 }
 export -f run_one
+# HDF5's own leaks on damaged files (the file says why).
+export LSAN_OPTIONS=suppressions=$here/tests/fuzz/lsan.supp
 load_before=$(cut -d' ' -f1 /proc/loadavg)
 printf '%s\n' "${harnesses[@]}" |
   xargs -P "$jobs" -I{} bash -c 'run_one "$@"' _ {} "$build" "$seconds" "$here"

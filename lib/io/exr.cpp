@@ -113,6 +113,50 @@ int channel_count(const std::string& name, const Imf::ChannelList& list) {
               "convert it to a one-channel (Y) or RGB image");
 }
 
+// Walks the header's attributes (name, type, 4-byte size, value; a null byte ends a header;
+// a multi-part file has several, ended by an empty one) and refuses one that claims more
+// bytes than the file holds. OpenEXR 3.1 believes the size and allocates and reads it, so a
+// damaged 16 KB file made it spend 5 s and gigabytes before failing (found by fuzzing).
+void check_header_sizes(const std::string& name, std::istream& in, std::int64_t file_size) {
+  const std::string hint = "re-create it with the tool that wrote it";
+  auto corrupt = [&](const std::string& why) {
+    throw Error(name + ": not an OpenEXR file or it is corrupted (" + why + ")", hint);
+  };
+  unsigned char head[8];
+  if (!in.read(reinterpret_cast<char*>(head), 8) || head[0] != 0x76 || head[1] != 0x2f ||
+      head[2] != 0x31 || head[3] != 0x01)
+    corrupt("no OpenEXR magic number");
+  const bool multipart = head[5] & 0x10;  // version flags: bit 12 of the 4-byte field
+  auto read_string = [&](const char* what) {
+    std::string text;
+    char c = 0;
+    while (in.get(c) && c != '\0') {
+      text += c;
+      if (text.size() > 255) corrupt(std::string(what) + " longer than 255 bytes");
+    }
+    if (!in) corrupt("the header ends early");
+    return text;
+  };
+  for (int part = 0;; ++part) {
+    int attributes = 0;
+    for (;; ++attributes) {
+      const std::string attribute = read_string("an attribute name");
+      if (attribute.empty()) break;
+      read_string("an attribute type");
+      unsigned char b[4];
+      if (!in.read(reinterpret_cast<char*>(b), 4)) corrupt("the header ends early");
+      const std::int64_t size = std::int32_t(std::uint32_t(b[0]) | std::uint32_t(b[1]) << 8 |
+                                             std::uint32_t(b[2]) << 16 | std::uint32_t(b[3]) << 24);
+      const std::int64_t at = in.tellg();
+      if (size < 0 || at + size > file_size)
+        corrupt("attribute '" + attribute + "' claims " + std::to_string(size) +
+                " bytes, more than the file holds");
+      in.seekg(size, std::ios::cur);
+    }
+    if (!multipart || attributes == 0) return;  // one header, or the empty one ending them
+  }
+}
+
 Image read_open(const std::string& name, Imf::InputFile& file) {
   const Imf::Header& header = file.header();
   const int channels = channel_count(name, header.channels());
@@ -178,6 +222,12 @@ Image read(const fs::path& path) {
   if (!fs::exists(path, ec))
     throw Error(name + " does not exist", "check the path, or run the step that makes it");
   const std::string hint = "re-create it with the tool that wrote it";
+  {
+    std::ifstream in(path, std::ios::binary);
+    const std::int64_t size = std::int64_t(fs::file_size(path, ec));
+    if (!in || ec) throw Error("cannot read " + name, "check that it is readable");
+    check_header_sizes(name, in, size);
+  }
   try {
     Imf::InputFile file(path.c_str());
     return read_open(name, file);

@@ -264,6 +264,23 @@ TEST_F(ExrTest, TextAndPngFilesAreNotOpenExr) {
   }
 }
 
+// Found by fuzzing: an attribute whose size field claims more bytes than the file holds made
+// OpenEXR allocate and read that much (5 s and gigabytes for a 16 KB file) before failing.
+TEST_F(ExrTest, AnAttributeClaimingMoreThanTheFileIsRefusedAtOnce) {
+  const fs::path full = path("full.exr");
+  write(full, gradient(16, 16, 3));
+  std::string bytes = io::read_file(full);
+  // "channels\0chlist\0" then the value's 4-byte size.
+  const std::size_t at = bytes.find(std::string("channels\0chlist\0", 16));
+  ASSERT_NE(at, std::string::npos);
+  bytes.replace(at + 16, 4, std::string("\x03\x02\x73\x61", 4));  // 1634927107 bytes
+  write_bytes(path("huge.exr"), bytes);
+  EXPECT_NE(read_error(path("huge.exr"))
+                .find("attribute 'channels' claims 1634927107 bytes, more than the file holds"),
+            std::string::npos)
+      << read_error(path("huge.exr"));
+}
+
 TEST_F(ExrTest, TruncatedFilesThrow) {
   const fs::path full = path("full.exr");
   write(full, gradient(64, 80, 3));

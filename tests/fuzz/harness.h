@@ -93,6 +93,9 @@ void expect_clear_errors(F&& read) {
 template <class F>
 void expect_clear_errors_h5(F&& read) {
   expect_clear_errors(read);
+  // HDF5 keeps freed memory on free lists; handing it back keeps libFuzzer's leak check (run
+  // whenever an input leaves more mallocs than frees) for real leaks.
+  H5garbage_collect();
   if (H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_ALL) != 0) {
     std::fprintf(stderr, "finding: %zd HDF5 objects left open\n",
                  ssize_t(H5Fget_obj_count(H5F_OBJ_ALL, H5F_OBJ_ALL)));
