@@ -72,8 +72,9 @@ teardown() {
     "$TL_SOURCE_DIR/schemas" "$BATS_TEST_TMPDIR"
 }
 
+# A white bracket from the fake camera; RIG names another rig file than aravis.json.
 aravis_bracket() {
-  cam-bracket --rig aravis.json --patterns p/patterns.json --pattern white \
+  cam-bracket --rig "${RIG:-aravis.json}" --patterns p/patterns.json --pattern white \
     --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 "$@"
 }
 
@@ -215,15 +216,13 @@ assert m['stats']['frames'] == 4 and m['stats']['retries'] > 0, m['stats']"
   start_camera
   # The fake camera's sensor is 2048 x 2048 (its default region is 512 x 512).
   jq '.camera.resolution = [512, 512]' aravis.json > wrong.json
-  run cam-bracket --rig wrong.json --patterns p/patterns.json --pattern white \
-    --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 -o w.h5
+  RIG=wrong.json run aravis_bracket -o w.h5
   assert_failure 1
   assert_output --partial "the rig file gives camera.resolution 512x512, camera 'Aravis-Fake-TLBATS' reports a 2048x2048 sensor"
   assert_output --partial "leave it out"
   assert_not_exist w.h5
   jq '.camera.resolution = [2048, 2048]' aravis.json > right.json
-  run cam-bracket --rig right.json --patterns p/patterns.json --pattern white \
-    --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 -o r.h5
+  RIG=right.json run aravis_bracket -o r.h5
   assert_success
   # A virtual camera has no device to ask: there the field is required.
   jq 'del(.camera.resolution)' "$rigs/small.json" > virtual.json
@@ -264,8 +263,7 @@ assert m['stats']['frames'] == 4 and m['stats']['retries'] > 0, m['stats']"
 
   # A window that does not fit the projector's screen is refused before any capture.
   jq '.projector.position = [500, 150]' window.json > off.json
-  run cam-bracket --rig off.json --patterns p/patterns.json --pattern white \
-    --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 -o off.h5
+  RIG=off.json run aravis_bracket -o off.h5
   assert_failure 1
   assert_output --partial "the projector's 256x192 window at 500, 150 does not fit on display '$display.1''s 640x400 screen"
   assert_not_exist off.h5
