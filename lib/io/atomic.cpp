@@ -51,11 +51,24 @@ fs::path unique_temp_beside(const fs::path& dest) {
          ("." + dest.filename().string() + ".tmp-" + std::to_string(::getpid()) + "-" + suffix);
 }
 
-// Removes temporaries that killed writers left beside `dest`: ".<name>.tmp-<pid>-..." whose
-// process no longer runs. A live writer's temporary (another tool writing the same output)
-// is left alone.
+// AtomicFolder carries files over in one swap; a subfolder it could not.
+void refuse_subfolders(const fs::path& dir) {
+  std::error_code ec;
+  for (const auto& entry : fs::directory_iterator(dir, ec))
+    if (entry.is_directory(ec) && !entry.is_symlink(ec))
+      throw Error("output folder " + quote(dir.string()) + " holds a folder " +
+                      quote(entry.path().filename().string()) +
+                      ", which would not be replaced with the rest",
+                  "write into a folder of its own");
+}
+
+}  // namespace
+
+// Collected first, removed after: some filesystems skip entries of a folder read while others
+// are removed from it.
 void sweep_stale_temporaries(const fs::path& dest) {
   const std::string prefix = "." + dest.filename().string() + ".tmp-";
+  std::vector<fs::path> stale;
   std::error_code ec;
   for (const auto& entry : fs::directory_iterator(parent_or_dot(dest), ec)) {
     const std::string name = entry.path().filename().string();
@@ -69,22 +82,10 @@ void sweep_stale_temporaries(const fs::path& dest) {
     if (dash == std::string::npos) continue;
     const pid_t pid = static_cast<pid_t>(std::atol(rest.substr(0, dash).c_str()));
     // A staging folder (AtomicFolder) as well as a file.
-    if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH) fs::remove_all(entry.path(), ec);
+    if (pid > 0 && ::kill(pid, 0) != 0 && errno == ESRCH) stale.push_back(entry.path());
   }
+  for (const fs::path& p : stale) fs::remove_all(p, ec);
 }
-
-// AtomicFolder carries files over in one swap; a subfolder it could not.
-void refuse_subfolders(const fs::path& dir) {
-  std::error_code ec;
-  for (const auto& entry : fs::directory_iterator(dir, ec))
-    if (entry.is_directory(ec) && !entry.is_symlink(ec))
-      throw Error("output folder " + quote(dir.string()) + " holds a folder " +
-                      quote(entry.path().filename().string()) +
-                      ", which would not be replaced with the rest",
-                  "write into a folder of its own");
-}
-
-}  // namespace
 
 AtomicFile::AtomicFile(fs::path destination) : destination_(std::move(destination)) {
   if (destination_.filename().empty())

@@ -124,6 +124,12 @@ class AtomicFolder {
   bool done_ = false;
 };
 
+// Removes the temporaries that killed writers left beside `destination` (".<name>.tmp-<pid>-..."
+// whose process no longer runs, and their own temporaries); a live writer's are left alone.
+// Every AtomicFile and AtomicFolder does this for its destination; a writer that finds its
+// output unchanged and so makes none (io::Manifest) calls it itself.
+void sweep_stale_temporaries(const fs::path& destination);
+
 // Writes `bytes` to `destination` atomically, with restat.
 CommitResult write_file_atomic(const fs::path& destination, std::string_view bytes);
 

@@ -67,7 +67,8 @@ Json output_entry(const std::string& path, const fs::path& contents,
 }
 
 // The bytes of the manifest `doc` for `path`, or nullopt when the file there already equals
-// it up to `timing` (restat).
+// it up to `timing` (restat); then no AtomicFile is made for it, so this sweeps the temporaries
+// a killed writer left beside it.
 std::optional<std::string> manifest_bytes(Json doc, const fs::path& path) {
   // What the process has used by now, whichever tool writes: the figures docs/performance.md
   // sums per stage. Timing, so a re-run that differs only here rewrites nothing.
@@ -81,7 +82,10 @@ std::optional<std::string> manifest_bytes(Json doc, const fs::path& path) {
       Json now = doc;
       if (old.is_object()) old.erase("timing");
       now.erase("timing");
-      if (old == now) return std::nullopt;
+      if (old == now) {
+        sweep_stale_temporaries(path);
+        return std::nullopt;
+      }
     } catch (const std::exception&) {
       // An unreadable old manifest is simply replaced.
     }

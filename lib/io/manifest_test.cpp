@@ -1,7 +1,10 @@
 #include "io/manifest.h"
 
 #include <gtest/gtest.h>
+#include <sys/wait.h>
 #include <unistd.h>
+
+#include <fstream>
 
 #include "io/hash.h"
 #include "util/error.h"
@@ -79,6 +82,31 @@ TEST_F(ManifestTest, StagedInAGroupHashesTheTemporariesAndKeepsRestat) {
   m.timing()["seconds"] = 3.0;
   EXPECT_EQ(m.stage(g, sidecar), CommitResult::kUnchanged);  // equal up to timing: kept
   EXPECT_THROW(g.temp(sidecar), Error);
+}
+
+TEST_F(ManifestTest, UnchangedStillSweepsADeadWritersTemporary) {
+  // A writer killed while it staged the manifest leaves its temporary; the next run, finding
+  // the manifest unchanged, makes no AtomicFile for it and must sweep it all the same.
+  const fs::path p = dir_ / "x.json";
+  Manifest m("patterns/1", "proj-pattern");
+  ASSERT_EQ(m.write(p), CommitResult::kWritten);
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    FileGroup g;
+    std::ofstream(g.add(p)) << "{\"torn";
+    ::_exit(0);  // dies before the commit, skipping destructors like SIGKILL would
+  }
+  ::waitpid(child, nullptr, 0);
+  const auto temporaries = [&] {
+    int n = 0;
+    for (const auto& e : fs::directory_iterator(dir_))
+      n += e.path().filename().string().starts_with(".x.json.tmp-");
+    return n;
+  };
+  ASSERT_EQ(temporaries(), 1);
+  EXPECT_EQ(m.write(p), CommitResult::kUnchanged);
+  EXPECT_EQ(temporaries(), 0);
 }
 
 TEST_F(ManifestTest, RejectsNonJsonWrongKindAndNewerVersion) {

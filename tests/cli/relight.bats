@@ -140,5 +140,11 @@ assert 0 < dots <= e['max'], (dots, e)"
   sigkill_loop 20 300 "assert_each_whole white-run dots-0-run lo.exr lo.png" write
   relight t.h5 pat/white.png -o lo.exr --preview lo.png --overwrite -q
   assert_recorded_hashes lo.exr.json
-  [ -z "$(find . -maxdepth 1 -name '.lo.*tmp-*')" ]
+  assert_no_temporaries -maxdepth 1
+  # A writer killed while staging the manifest: the next run, whose manifest is unchanged and so
+  # not rewritten, sweeps the temporary all the same.
+  dead=$(sh -c 'echo $$')
+  touch ".lo.exr.json.tmp-$dead-abcdefgh" ".lo.png.tmp-$dead-abcdefgh"
+  relight t.h5 pat/white.png -o lo.exr --preview lo.png --overwrite -q
+  assert_no_temporaries -maxdepth 1
 }

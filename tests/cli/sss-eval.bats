@@ -200,5 +200,5 @@ PY
   sigkill_loop 20 800 'assert_each_whole truth-run other-run "${files[@]}"' write
   sss-eval other.h5 truth.h5 "${outputs[@]}" -q
   assert_recorded_hashes e.exr.json
-  [ -z "$(find . -name '.*.tmp-*')" ]
+  assert_no_temporaries
 }

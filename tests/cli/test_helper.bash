@@ -84,3 +84,11 @@ assert_each_whole() {
     cmp -s "$f" "$a/$f" || cmp -s "$f" "$b/$f" || { echo "$f is neither run's"; return 1; }
   done
 }
+
+# assert_no_temporaries [FIND-ARGS...]: no ".<name>.tmp-*" left below the current folder (or
+# what FIND-ARGS select); names the leftovers when there are some.
+assert_no_temporaries() {
+  local left
+  left=$(find . "$@" -name '.*.tmp-*')
+  [[ -z $left ]] || { echo "temporaries left behind:"; echo "$left"; ls -la; return 1; }
+}
