@@ -16,8 +16,19 @@ add_compile_options(-Wall -Wextra -Wpedantic)
 if(TL_NATIVE)
   add_compile_options(-march=native)
 endif()
+# Under AddressSanitizer, Eigen stops trusting malloc's 16-byte alignment and pads and frees
+# its blocks by hand; memory an uninstrumented library's Eigen (pagmo2's CMA-ES) allocated
+# would then be freed as padded: a false heap-buffer-overflow. Both glibc's and the sanitizer's
+# malloc align to 16 bytes, all Eigen needs without -march=native (AVX wants 32).
+if((TL_SANITIZE OR TL_FUZZ) AND NOT TL_NATIVE)
+  add_compile_definitions(EIGEN_MALLOC_ALREADY_ALIGNED=1)
+endif()
 if(TL_SANITIZE)
-  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  # -O1 -g1 after the build type's -O2 -g: each takes a quarter off the compile time (CI
+  # builds this too); -O1 is AddressSanitizer's advised level, and line tables (-g1) are all
+  # its reports need.
+  add_compile_options(-O1 -g1 -fsanitize=address,undefined -fno-omit-frame-pointer
+                      -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
 endif()
 # libFuzzer builds (`make fuzz`, clang only): everything instrumented for coverage and the
@@ -92,8 +103,10 @@ target_link_libraries(unit_tests PRIVATE translucent GTest::gtest GTest::gtest_m
 target_include_directories(unit_tests PRIVATE ${CMAKE_SOURCE_DIR}/tests)
 
 include(GoogleTest)
+# Labels: unit (GoogleTest), fuzz (the fuzz corpus replayed), cli (bats) and, in sanitized
+# builds only, bad-input (the bats cases tagged bad-input): `ctest -L unit` and so on.
 gtest_discover_tests(unit_tests WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60
-  PROPERTIES ENVIRONMENT "TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  PROPERTIES LABELS unit ENVIRONMENT "TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
 
 # Fuzz harnesses: one per tests/fuzz/<name>.cpp, in build/fuzz. With TL_FUZZ each is a libFuzzer
 # binary (`make fuzz`); otherwise tests/fuzz/replay.cpp gives it a main() that runs its corpus
@@ -113,7 +126,7 @@ foreach(src ${TL_FUZZ_SOURCES})
   target_link_libraries(fuzz_${name} PRIVATE translucent)
   set_target_properties(fuzz_${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)
   add_test(NAME fuzz.${name} COMMAND fuzz_${name} ${run} ${CMAKE_SOURCE_DIR}/tests/fuzz/corpus/${name})
-  set_tests_properties(fuzz.${name} PROPERTIES
+  set_tests_properties(fuzz.${name} PROPERTIES LABELS fuzz
     ENVIRONMENT "LSAN_OPTIONS=suppressions=${CMAKE_SOURCE_DIR}/tests/fuzz/lsan.supp")
   list(APPEND TL_FUZZERS fuzz_${name})
 endforeach()
@@ -148,7 +161,8 @@ target_link_libraries(tl_test_support PUBLIC translucent)
 add_executable(aravis_tests lib/acquire/aravis_camera_test.cpp)
 target_link_libraries(aravis_tests PRIVATE translucent tl_test_support GTest::gtest GTest::gtest_main)
 gtest_discover_tests(aravis_tests WORKING_DIRECTORY ${CMAKE_BINARY_DIR} DISCOVERY_TIMEOUT 60
-  PROPERTIES RESOURCE_LOCK fake_gv_camera TIMEOUT 120 ENVIRONMENT "TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  PROPERTIES LABELS unit RESOURCE_LOCK fake_gv_camera TIMEOUT 120
+  ENVIRONMENT "TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
 
 # Packet loss for the loss tests: an LD_PRELOAD shim (test-only, never installed) dropping a
 # seeded fraction of GigE Vision stream datagrams. Built without sanitizers: it is preloaded
@@ -178,20 +192,34 @@ foreach(case ${TL_LOSS_CASES})
   list(GET fields 2 first)
   list(GET fields 3 filter)
   add_test(NAME aravis_loss.${name} COMMAND aravis_loss_tests --gtest_filter=${filter})
-  set_tests_properties(aravis_loss.${name} PROPERTIES RESOURCE_LOCK fake_gv_camera TIMEOUT 120
+  set_tests_properties(aravis_loss.${name} PROPERTIES LABELS unit RESOURCE_LOCK fake_gv_camera TIMEOUT 120
     ENVIRONMENT "${TL_LOSS_ENV};TL_UDP_LOSS=${ratio};TL_UDP_LOSS_FIRST=${first};TL_UDP_LOSS_SEED=7")
 endforeach()
 
 # CLI tests: one CTest entry per tests/cli/*.bats suite.
 find_program(BATS bats REQUIRED)
 file(GLOB TL_BATS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/tests/cli/*.bats)
+# A sanitized build also has bad-input.<suite>: the suite's cases tagged
+# `# bats test_tags=bad-input` (bad files and options: the sanitizers' best prey), what
+# `make test-sanitized` (and so CI) runs of the bats suites.
 foreach(suite ${TL_BATS})
   get_filename_component(name ${suite} NAME_WE)
+  set(tests cli.${name})
   add_test(NAME cli.${name} COMMAND ${BATS} ${suite})
-  if(name STREQUAL "cam-bracket")
-    set_tests_properties(cli.${name} PROPERTIES RESOURCE_LOCK fake_gv_camera)
+  set_tests_properties(cli.${name} PROPERTIES LABELS cli)
+  if(TL_SANITIZE)
+    file(READ ${suite} text)
+    set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${suite})  # re-read on edit
   endif()
-  set_tests_properties(cli.${name} PROPERTIES
+  if(TL_SANITIZE AND text MATCHES "test_tags=bad-input")
+    add_test(NAME bad-input.${name} COMMAND ${BATS} --filter-tags bad-input ${suite})
+    set_tests_properties(bad-input.${name} PROPERTIES LABELS bad-input)
+    list(APPEND tests bad-input.${name})
+  endif()
+  if(name STREQUAL "cam-bracket")
+    set_tests_properties(${tests} PROPERTIES RESOURCE_LOCK fake_gv_camera)
+  endif()
+  set_tests_properties(${tests} PROPERTIES
     ENVIRONMENT "TL_BIN=${CMAKE_BINARY_DIR}/bin;TL_TEST_BIN=${CMAKE_BINARY_DIR}/test-bin;TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
 endforeach()
 

@@ -11,7 +11,7 @@ JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 DEMO_OUT ?= out/demo
 
-.PHONY: all deps build test test-asan fuzz bench results performance demo format clean
+.PHONY: all deps build test test-asan test-sanitized fuzz bench results performance demo format clean
 
 all: build
 
@@ -26,12 +26,24 @@ build:
 	MAKEFLAGS= cmake --build $(BUILD) -j$(JOBS)
 
 # Unit tests (GoogleTest) and CLI tests (bats), all through CTest.
+CTEST_ARGS ?=
 test: build
-	cd $(BUILD) && ctest --output-on-failure -j$(JOBS)
+	cd $(BUILD) && ctest --output-on-failure -j$(JOBS) $(CTEST_ARGS)
 
-# The same suite under AddressSanitizer + UndefinedBehaviorSanitizer, in its own build folder.
+# The same suite under AddressSanitizer + UndefinedBehaviorSanitizer, in its own build folder
+# (-O1). Its bad-input.* tests repeat cases the cli.* suites run already, so they are left out.
+ASAN_BUILD ?= build-asan
 test-asan:
-	$(MAKE) test BUILD=build-asan CMAKE_FLAGS=-DTL_SANITIZE=ON
+	$(MAKE) test BUILD=$(ASAN_BUILD) CMAKE_FLAGS=-DTL_SANITIZE=ON CTEST_ARGS='-LE bad-input'
+
+# What CI runs under the sanitizers besides `make test`: the unit tests, the fuzz corpus and
+# the bats cases tagged bad-input (docs/reliability.md says what it costs). Three unit tests
+# are whole virtual-rig extractions (340 s together under the sanitizers, the code the other
+# extraction tests cover on small grids); they are left to `make test-asan`.
+SANITIZED_SKIP ?= ExtractResponses\.(MeetsTheTargetWhereTheMosaicSuffices|Checker4ThroughTheVirtualRig|MarbleThroughTheVirtualRig)
+test-sanitized:
+	$(MAKE) test BUILD=$(ASAN_BUILD) CMAKE_FLAGS=-DTL_SANITIZE=ON \
+	  CTEST_ARGS='-L "unit|fuzz|bad-input" -E "$(SANITIZED_SKIP)"'
 
 # Fuzzing (docs/reliability.md): every harness of tests/fuzz under libFuzzer, FUZZ_SECONDS
 # each, JOBS at a time, in a clang build with AddressSanitizer and UBSan ($(FUZZ_BUILD)),

@@ -26,6 +26,7 @@ black_brackets() {
   assert_output --regexp "^black-level \(translucent\) [0-9]+\.[0-9]+\.[0-9]+$"
 }
 
+# bats test_tags=bad-input
 @test "bad arguments are usage errors (exit 2) that name the problem" {
   black_brackets 2
   run black-level -o black.h5
@@ -110,6 +111,7 @@ PY
   assert_output --partial "is also an input"
 }
 
+# bats test_tags=bad-input
 @test "brackets from another camera are refused, naming both files" {
   black_brackets 3
   tl-raw-fixture bracket --size 40x32 --rate black --rate-max 5 --serial CAM1 -o raw/small.h5
@@ -128,6 +130,7 @@ PY
   assert_not_exist black.h5
 }
 
+# bats test_tags=bad-input
 @test "brackets of another pattern are refused unless --any-pattern" {
   black_brackets 2
   tl-raw-fixture bracket --size 48x32 --rate black --rate-max 5 --serial CAM1 --pattern white \
@@ -139,6 +142,7 @@ PY
   assert_success
 }
 
+# bats test_tags=bad-input
 @test "broken brackets: one exposure, unknown CFA, truncated, missing, all saturated" {
   black_brackets 2
   tl-raw-fixture bracket --size 48x32 --rate black --serial CAM1 --exposures 1/30 -o one.h5

@@ -78,6 +78,7 @@ aravis_bracket() {
     --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 "$@"
 }
 
+# bats test_tags=bad-input
 @test "--help teaches, --version names the tool, bad arguments exit 2" {
   run cam-bracket --help
   assert_success
@@ -119,6 +120,7 @@ assert m['pattern'] == 'grid-03-04' and m['cfa'] == 'RGGB' and m['stats']['retri
   assert_failure
 }
 
+# bats test_tags=bad-input
 @test "bad input: unknown pattern, wrong projector size, bad rig, --scene on hardware" {
   make_patterns
   run cam-bracket --rig "$rigs/small.json" --patterns p/patterns.json --pattern grid-99-99 -o r.h5
@@ -138,6 +140,7 @@ assert m['pattern'] == 'grid-03-04' and m['cfa'] == 'RGGB' and m['stats']['retri
   assert_not_exist r.h5
 }
 
+# bats test_tags=bad-input
 @test "aravis: a camera id that does not exist is a clear error" {
   make_patterns
   aravis_rig
@@ -168,8 +171,11 @@ assert len(m['exposure_s']) == 4"
   make_patterns
   aravis_rig
   start_camera
-  shim="$TL_SOURCE_DIR/build/test-lib/libtl_udp_loss.so"
-  [[ -f $shim ]] || shim="$(dirname "$TL_BIN")/test-lib/libtl_udp_loss.so"
+  shim="$(dirname "$TL_BIN")/test-lib/libtl_udp_loss.so"
+  [[ -f $shim ]] || shim="$TL_SOURCE_DIR/build/test-lib/libtl_udp_loss.so"
+  # The shim is preloaded ahead of AddressSanitizer's runtime in a sanitized build (make
+  # test-asan); it is built without the sanitizers, so the order is harmless.
+  export ASAN_OPTIONS="${ASAN_OPTIONS:+$ASAN_OPTIONS:}verify_asan_link_order=0"
   run env LD_PRELOAD="$shim" TL_UDP_LOSS=0.10 TL_UDP_LOSS_SEED=3 \
     cam-bracket --rig aravis.json --patterns p/patterns.json --pattern white \
     --camera-roi 0,0,128,96 --pixel-format BayerRG8 --longest 0.27 --settle 0 \
@@ -210,6 +216,7 @@ assert m['stats']['frames'] == 4 and m['stats']['retries'] > 0, m['stats']"
   assert_success
 }
 
+# bats test_tags=bad-input
 @test "aravis: the camera reports its sensor; a rig file that contradicts it is refused" {
   make_patterns
   aravis_rig

@@ -5,6 +5,7 @@ load test_helper
 
 materials="$TL_SOURCE_DIR/examples/materials"
 
+# bats test_tags=bad-input
 @test "usage: --help and --version exit 0, bad arguments exit 2" {
   run cluster --help
   assert_success
@@ -27,6 +28,7 @@ materials="$TL_SOURCE_DIR/examples/materials"
   assert_failure 2
 }
 
+# bats test_tags=bad-input
 @test "bad option values are usage errors naming the value" {
   rig-sim truth "$materials/checker4.json" -o t.h5
   run cluster t.h5 --clusters 2 --kernel median -o c.h5
@@ -89,6 +91,7 @@ assert m['params']['attempts'] == 2 and sum(m['stats']['sizes']) == 1024, m"
   assert_success
 }
 
+# bats test_tags=bad-input
 @test "errors: more clusters than points, truncated or foreign input, existing output" {
   rig-sim truth "$materials/homogeneous.json" -o t.h5
   run cluster t.h5 --clusters 1025 -o c.h5

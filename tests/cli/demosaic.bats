@@ -27,6 +27,7 @@ at_most() {
   assert_output --regexp "^demosaic \(translucent\) [0-9]+\.[0-9]+\.[0-9]+$"
 }
 
+# bats test_tags=bad-input
 @test "bad arguments are usage errors (exit 2) that name the problem" {
   tl-test-fixture exr-mosaic -o m.exr --cfa RGGB
   run demosaic -o out.exr
@@ -141,6 +142,7 @@ assert [i['path'] for i in m['inputs']] == ['m.exr', 'm.exr.json']"
   assert_not_exist other.exr.json
 }
 
+# bats test_tags=bad-input
 @test "input that is not a Bayer mosaic: clear errors, exit 1, no output" {
   tl-test-fixture exr-mosaic -o nocfa.exr --no-cfa
   run demosaic nocfa.exr -o out.exr
@@ -171,6 +173,7 @@ assert [i['path'] for i in m['inputs']] == ['m.exr', 'm.exr.json']"
   [ -z "$(find . -name '.*tmp*')" ]
 }
 
+# bats test_tags=bad-input
 @test "an existing output is kept unless --overwrite; output equal to input is refused" {
   tl-test-fixture exr-mosaic -o m.exr --cfa BGGR
   echo "precious" > out.exr
@@ -190,6 +193,7 @@ assert [i['path'] for i in m['inputs']] == ['m.exr', 'm.exr.json']"
   validate out.exr.json
 }
 
+# bats test_tags=bad-input
 @test "unwritable output folder is a clear error" {
   tl-test-fixture exr-mosaic -o m.exr
   run demosaic m.exr -o nowhere/out.exr

@@ -18,6 +18,7 @@ model() {
   nmf t.h5 --clusters c.h5 -o m.h5 "${fast[@]}" -q
 }
 
+# bats test_tags=bad-input
 @test "usage: --help and --version exit 0, bad arguments exit 2" {
   run export-textures --help
   assert_success
@@ -79,6 +80,7 @@ model() {
   assert_not_exist a/H_03.exr
 }
 
+# bats test_tags=bad-input
 @test "errors: truncated model, responses, another model's evaluation, existing output" {
   model
   head -c 20000 m.h5 > cut.h5

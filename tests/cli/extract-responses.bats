@@ -54,6 +54,7 @@ extract() {
   assert_output --regexp "^extract-responses \(translucent\) [0-9]+\.[0-9]+\.[0-9]+$"
 }
 
+# bats test_tags=bad-input
 @test "bad arguments are usage errors (exit 2) that name the problem" {
   fixture
   run extract-responses --homography h.json -o r.h5
@@ -195,6 +196,7 @@ assert b["energy_max"] <= 4 * a["energy_max"] * 1.001, (a, b)
 PY
 }
 
+# bats test_tags=bad-input
 @test "missing or wrong captures, K above the spacing, an uncovered ROI are clear errors" {
   fixture
   rm rgb/grid-3-1.exr

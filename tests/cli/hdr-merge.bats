@@ -34,6 +34,7 @@ stat_of() {
   assert_output --regexp "^hdr-merge \(translucent\) [0-9]+\.[0-9]+\.[0-9]+$"
 }
 
+# bats test_tags=bad-input
 @test "bad arguments are usage errors (exit 2) that name the problem" {
   tl-raw-fixture bracket "${camera[@]}" -o P.h5
   run hdr-merge -o P.exr
@@ -173,6 +174,7 @@ PY
   assert_output --partial "warning: the flat field was merged without --black"
 }
 
+# bats test_tags=bad-input
 @test "inputs from another camera are refused, naming both files" {
   black_level 3
   tl-raw-fixture bracket --size 40x32 --serial CAM1 -o small.h5
@@ -198,6 +200,7 @@ PY
   assert_not_exist S.exr
 }
 
+# bats test_tags=bad-input
 @test "broken brackets: one exposure, all saturated, unknown CFA, frames vs exposures, truncated" {
   tl-raw-fixture bracket "${camera[@]}" --exposures 1/30 -o one.h5
   run hdr-merge one.h5 -o X.exr

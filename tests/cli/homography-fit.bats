@@ -27,6 +27,7 @@ dots_fixture() {
   assert_output --regexp "^homography-fit \(translucent\) [0-9]+\.[0-9]+\.[0-9]+$"
 }
 
+# bats test_tags=bad-input
 @test "bad arguments are usage errors (exit 2) that name the problem" {
   run homography-fit -o h.json
   assert_failure 2
@@ -86,6 +87,7 @@ dots_fixture() {
   assert_output --partial "--overwrite"
 }
 
+# bats test_tags=bad-input
 @test "missing captures, blank captures and mixed sizes are clear errors" {
   dots_fixture
   rm rgb/dots-1.exr

@@ -12,6 +12,7 @@ stat_of() {
     "$1" "${2:-m.h5.json}"
 }
 
+# bats test_tags=bad-input
 @test "knmf without arguments prints usage; --help teaches; bad options exit 2" {
   run knmf
   assert_failure 2
@@ -116,6 +117,7 @@ PY
   cmp a.h5 b.h5
 }
 
+# bats test_tags=bad-input
 @test "bad inputs: a missing or non-responses file, T above the points, a budget too small" {
   rig-sim truth "$materials/checker4.json" -o t.h5 -q
   run knmf missing.h5 -o m.h5

@@ -16,6 +16,7 @@ truth() {
   rig-sim truth "$materials/checker4.json" -o t.h5 -q
 }
 
+# bats test_tags=bad-input
 @test "nmf without arguments prints usage; --help and --version exit 0; bad options exit 2" {
   run nmf
   assert_failure 2
@@ -186,6 +187,7 @@ t = json.load(open('b.h5.json'))['timing']
 assert t['planned_memory_mb'] <= $budget, t"
 }
 
+# bats test_tags=bad-input
 @test "bad responses: T above the points, truncated file, NaN, negative, wrong kind, a width past int" {
   truth
   run nmf t.h5 -o x.h5 --terms 1025

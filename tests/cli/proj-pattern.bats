@@ -16,6 +16,7 @@ small=(--projector 320x240 --roi 40,30,200,160 --spacing 7 --dot-spacing 24)
   assert_output --regexp "^proj-pattern \(translucent\) [0-9]+\.[0-9]+\.[0-9]+$"
 }
 
+# bats test_tags=bad-input
 @test "bad arguments are usage errors (exit 2) that name the option" {
   for bad in "--spacing abc" "--spacing 1.5x" "--spacing 99999999999" "--projector 12" \
              "--roi 1,2,3" "--seed -1" "--threads x" "--bogus"; do
@@ -78,6 +79,7 @@ assert sorted(a) == sorted(c) and a != c"
   [ "$(ls p/*.png | wc -l)" -eq 31 ]
 }
 
+# bats test_tags=bad-input
 @test "impossible geometry: clear errors, no output" {
   run proj-pattern --projector 320x240 --spacing 0 -o p
   assert_failure 2
@@ -91,6 +93,7 @@ assert sorted(a) == sorted(c) and a != c"
   assert_not_exist p
 }
 
+# bats test_tags=bad-input
 @test "--params reads options from JSON; bad files are clear errors" {
   echo '{"projector": "320x240", "roi": "40,30,200,160", "spacing": 7, "dot-spacing": 24}' > params.json
   run proj-pattern --params params.json -o p
@@ -112,6 +115,7 @@ assert m['inputs'][0]['path'] == 'params.json'"
   assert_failure 2
 }
 
+# bats test_tags=bad-input
 @test "output equal to an input is refused" {
   mkdir p
   echo '{"projector": "320x240", "roi": "40,30,200,160", "spacing": 7, "dot-spacing": 24}' > p/patterns.json
@@ -120,6 +124,7 @@ assert m['inputs'][0]['path'] == 'params.json'"
   assert_output --partial "is also an input"
 }
 
+# bats test_tags=bad-input
 @test "unwritable output folder is a clear error" {
   echo "a file" > notadir
   run proj-pattern "${small[@]}" -o notadir/p

@@ -55,6 +55,7 @@ setup() {
   /usr/bin/python3 -c "import sys; sys.exit(0 if $pin > 5 * $lens else 1)"
 }
 
+# bats test_tags=bad-input
 @test "--help teaches and exits 0; bad arguments are usage errors" {
   run psf-fit --help
   assert_success
@@ -82,6 +83,7 @@ fit_dots0() {
     "dots-0=$1"
 }
 
+# bats test_tags=bad-input
 @test "demosaiced, blank, missing and foreign captures are clear errors, with no output" {
   fit_dots0 out/rgb/dots-0.exr
   assert_failure 1

@@ -19,6 +19,7 @@ sample() {
     --dot-shifts 1 -o pat -q
 }
 
+# bats test_tags=bad-input
 @test "usage: --help and --version exit 0, bad arguments exit 2" {
   run relight --help
   assert_success
@@ -101,6 +102,7 @@ assert 0 < dots <= e['max'], (dots, e)"
   cmp a.exr d.exr
 }
 
+# bats test_tags=bad-input
 @test "errors: truncated model, unreadable image, mismatched comparison, existing output" {
   sample
   head -c 1000000 t.h5 > cut.h5

@@ -60,6 +60,7 @@ print(json.dumps(d))
 PY
 }
 
+# bats test_tags=bad-input
 @test "bad material files: clear errors naming the field, no output" {
   bad_material 'd["map"]["kind"] = "zebra"'
   run rig-sim truth bad.json -o t.h5
@@ -89,6 +90,7 @@ PY
   assert_not_exist t.h5
 }
 
+# bats test_tags=bad-input
 @test "existing output needs --overwrite; output equal to input is refused" {
   rig-sim truth "$materials/homogeneous.json" -o t.h5
   run rig-sim truth "$materials/homogeneous.json" -o t.h5

@@ -5,6 +5,7 @@ load test_helper
 
 materials="$TL_SOURCE_DIR/examples/materials"
 
+# bats test_tags=bad-input
 @test "usage: --help and --version exit 0, bad arguments exit 2" {
   run sss-eval --help
   assert_success
@@ -151,6 +152,7 @@ print(json.dumps(d))
 PY
 }
 
+# bats test_tags=bad-input
 @test "errors: mismatched reference, truncated responses, existing output" {
   rig-sim truth "$materials/checker4.json" -o truth.h5
   resized wide.json 'd["grid"]["width"] = 24'

@@ -81,6 +81,7 @@ EOF
   assert_output --regexp "^sss-info \(translucent\) [0-9]+\.[0-9]+\.[0-9]+$"
 }
 
+# bats test_tags=bad-input
 @test "bad arguments are usage errors (exit 2) that say what is wrong" {
   h5_fixture x.h5
   run sss-info
@@ -144,6 +145,7 @@ assert d['inputs'] == 0 and d['outputs'] == 55 and d['stats']['patterns'] == 55"
   assert_success
 }
 
+# bats test_tags=bad-input
 @test "--expect: a manifest of another kind is an error" {
   proj-pattern "${small[@]}" -o p
   run sss-info --expect responses p/patterns.json
@@ -160,6 +162,7 @@ assert d['inputs'] == 0 and d['outputs'] == 55 and d['stats']['patterns'] == 55"
   assert_output --partial "manifest 'x.h5.json' does not exist"
 }
 
+# bats test_tags=bad-input
 @test "a manifest beside a data file is shown; a broken or non-JSON manifest is an error" {
   h5_fixture x.h5
   sidecar x.h5
@@ -180,6 +183,7 @@ assert d['inputs'] == 0 and d['outputs'] == 55 and d['stats']['patterns'] == 55"
   assert_output --partial "manifest 'list.json' has no \"schema\" field"
 }
 
+# bats test_tags=bad-input
 @test "truncated, garbage, empty, missing or foreign files: clear errors, exit 1, no crash" {
   h5_fixture x.h5
   head -c 3000 x.h5 > cut.h5
@@ -262,6 +266,7 @@ assert d['inputs'] == 0 and d['outputs'] == 55 and d['stats']['patterns'] == 55"
   assert_output --partial "'p/grid-0-0.png', an output of manifest 'p/patterns.json', does not exist"
 }
 
+# bats test_tags=bad-input
 @test "describes an OpenEXR image; a truncated one is an error" {
   exr_fixture y.exr 4 3
   run sss-info y.exr
@@ -277,6 +282,7 @@ assert d['inputs'] == 0 and d['outputs'] == 55 and d['stats']['patterns'] == 55"
   assert_output --regexp "^sss-info: error: 'cut\.exr': not an OpenEXR file or it is corrupted .*; re-create it"
 }
 
+# bats test_tags=bad-input
 @test "every file is checked: errors on stderr, good descriptions on stdout, exit 1" {
   h5_fixture x.h5
   exr_fixture y.exr 4 3

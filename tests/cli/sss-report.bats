@@ -5,6 +5,7 @@ load test_helper
 
 materials="$TL_SOURCE_DIR/examples/materials"
 
+# bats test_tags=bad-input
 @test "usage: --help teaches, nothing to report and bad arguments exit 2" {
   run sss-report --help
   assert_success
@@ -56,6 +57,7 @@ assert r['acquisition']['responses_vs_truth'] is None, r['acquisition']"
   [[ "$(stat -c %.9Y report.json)" == "$before" ]] || false
 }
 
+# bats test_tags=bad-input
 @test "an evaluation of an older version of the model is refused; nothing is written" {
   rig-sim truth "$materials/checker4.json" -o truth.h5 --quiet
   nmf truth.h5 --terms 2 --iterations 5 -o model-nmf.h5 --quiet

@@ -15,6 +15,7 @@ truth() {
   rig-sim truth "$materials/checker4.json" -o t.h5 -q
 }
 
+# bats test_tags=bad-input
 @test "svd-ga without arguments prints usage; --help and --version exit 0; bad options exit 2" {
   run svd-ga
   assert_failure 2
@@ -104,6 +105,7 @@ assert e['method'] == 'svd-ga', e"
   [ "$(stat -c %Y a.h5)" = "$(date -d 2020-01-01 +%s)" ]
 }
 
+# bats test_tags=bad-input
 @test "bad responses: K above K^2, NaN, wrong kind, existing output" {
   truth
   run svd-ga t.h5 -o x.h5 --terms 226

@@ -9,6 +9,7 @@ truth() {
   rig-sim truth "$materials/checker4.json" -o t.h5 -q
 }
 
+# bats test_tags=bad-input
 @test "usage: --help and --version exit 0; bad arguments exit 2" {
   run tsvd --help
   assert_success
