@@ -222,14 +222,16 @@ Image read(const fs::path& path) {
   if (!fs::exists(path, ec))
     throw Error(name + " does not exist", "check the path, or run the step that makes it");
   const std::string hint = "re-create it with the tool that wrote it";
-  {
-    std::ifstream in(path, std::ios::binary);
-    const std::int64_t size = std::int64_t(fs::file_size(path, ec));
-    if (!in || ec) throw Error("cannot read " + name, "check that it is readable");
-    check_header_sizes(name, in, size);
-  }
+  std::ifstream in(path, std::ios::binary);
+  const std::int64_t size = std::int64_t(fs::file_size(path, ec));
+  if (!in || ec) throw Error("cannot read " + name, "check that it is readable");
+  check_header_sizes(name, in, size);
   try {
-    Imf::InputFile file(path.c_str());
+    // The same open file for OpenEXR: what was checked is what it reads.
+    in.clear();
+    in.seekg(0);
+    Imf::StdIFStream stream(in, path.c_str());
+    Imf::InputFile file(stream);
     return read_open(name, file);
   } catch (const Error&) {
     throw;
