@@ -1,4 +1,5 @@
 #include "io/h5.h"
+#include "io/fatal_guard.h"
 #include "io/h5_memory.h"
 
 #include <algorithm>
@@ -420,7 +421,16 @@ std::string read_string(const StoredAttribute& a) {
     // Same character set as stored: HDF5 converts no string between character sets.
     Handle mem = string_type(H5Tget_cset(a.type.get()), what);
     char* raw = nullptr;
-    check(H5Aread(a.attr.get(), mem.get(), &raw), what, kCorrupt);
+    {
+      // HDF5 1.10 reads it from the global heap, and a damaged heap entry crashes or hangs it
+      // (io/fatal_guard.h): a clear error either way.
+      const io::FatalGuard guard(a.context + ": HDF5 crashed reading it (the file is damaged)",
+                                 a.context + ": HDF5 did not finish reading it in " +
+                                     number_string(io::damaged_read_limit().count() / 1000.0) +
+                                     " s (the file is damaged)",
+                                 kRecreate, io::damaged_read_limit());
+      check(H5Aread(a.attr.get(), mem.get(), &raw), what, kCorrupt);
+    }
     const std::unique_ptr<char, herr_t (*)(void*)> owned(raw, H5free_memory);
     return owned ? std::string(owned.get()) : std::string();
   }

@@ -184,6 +184,22 @@ assert d['inputs'] == 0 and d['outputs'] == 55 and d['stats']['patterns'] == 55"
 }
 
 # bats test_tags=bad-input
+@test "a damaged HDF5 global heap that crashes or hangs HDF5 itself: a clear error, exit 1" {
+  # Found by fuzzing (tests/fuzz/upstream): HDF5 1.10.8 copies past its buffer or loops for
+  # ever reading these files' string attributes.
+  sanitized=$(ldd "$(command -v sss-info)" | grep -c libasan || true)
+  for f in "$TL_SOURCE_DIR"/tests/fuzz/upstream/*; do
+    if [[ $f == *-crash-* ]] && (( sanitized )); then
+      echo "# skipped under AddressSanitizer, which reports the overlapping memcpy first: $f" >&3
+      continue
+    fi
+    run env TL_READ_TIMEOUT_SECONDS=1 timeout 30 sss-info "$f"
+    assert_failure 1
+    assert_output --regexp "^sss-info: error: '.*' attribute '[a-z_]+': HDF5 (crashed reading it|did not finish reading it in 1 s) \(the file is damaged\); re-create it"
+  done
+}
+
+# bats test_tags=bad-input
 @test "truncated, garbage, empty, missing or foreign files: clear errors, exit 1, no crash" {
   h5_fixture x.h5
   head -c 3000 x.h5 > cut.h5
