@@ -7,7 +7,8 @@
 `make performance` runs it at the paper size (hours on two cores); tests/cli/performance.bats
 runs it on a reduced grid through --var (MATERIAL, ROI, SPACING, KERNEL). The runs: the recipe
 from nothing (OUT is emptied first), a re-run with nothing changed, one after touching
-calib/homography.json, one with TERMS raised by one (OUT is left at that TERMS). Each is timed
+calib/homography.json, one with TERMS raised by one (OUT is left at that TERMS), then the
+extraction alone at MEMORY_MB=1024, checked byte-identical to the default's. Each is timed
 with the machine's load before and after, and the tools it ran are read from make's output and
 checked against what should run. The per-stage table comes from the manifests the first run
 left (each tool's `timing.process_seconds`, `cpu_seconds`, `peak_rss_mb`, the load when it
@@ -16,6 +17,7 @@ exposure times. Standard library and h5py (python3-h5py).
 """
 import argparse
 import collections
+import hashlib
 import json
 import os
 import re
@@ -165,6 +167,8 @@ def main():
     ap.add_argument("--var", action="append", default=[], metavar="NAME=VALUE",
                     help="a make variable for every run (e.g. a reduced ROI)")
     ap.add_argument("--terms", type=int, default=16, help="the recipe's TERMS (the re-run uses one more)")
+    ap.add_argument("--memory-mb", type=int, default=1024,
+                    help="the streamed run's MEMORY_MB (extraction re-run at it, checked byte-identical)")
     a = ap.parse_args()
     for v in a.var:
         if "=" not in v:
@@ -191,13 +195,41 @@ def main():
                      a.var + [f"TERMS={a.terms + 1}"], out)
     check(terms, ["nmf"], ACQUISITION + ("psf-fit", "extract-responses", "cluster"))
     record["runs"].append(terms)
+    record["streamed"] = streamed(out, bin_dir, a.jobs, a.var + [f"TERMS={a.terms + 1}"], a.memory_mb)
     with open(os.path.join(out, "performance-runs.json"), "w") as f:
         json.dump({"record": record, "stages": st}, f, indent=1)
     write(out, record, st, a.output)
     bad = [r for r in record["runs"][1:] if not r["expected"]]
     for r in bad:
         print(f"performance.py: error: the re-run '{r['label']}' {r['why']}", file=sys.stderr)
-    return 1 if bad else 0
+    s = record["streamed"]
+    if not s["identical"]:
+        print(f"performance.py: error: responses.h5 at MEMORY_MB={s['memory_mb']} differs from the "
+              "default's; the streamed extraction must give the same bytes", file=sys.stderr)
+    return 1 if bad or not s["identical"] else 0
+
+
+def sha256(path):
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 22), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def streamed(out, bin_dir, jobs, variables, memory_mb):
+    """Extraction again at MEMORY_MB=memory_mb: its peak memory, and whether its responses.h5 is
+    byte-identical to the default run's. Last, because it leaves OUT's extraction at that budget."""
+    responses = os.path.join(out, "responses.h5")
+    before = sha256(responses)
+    # The target alone: only the extraction's parameters change, so only it runs.
+    run = run_make(f"MEMORY_MB={memory_mb}", out, bin_dir, jobs,
+                   variables + [f"MEMORY_MB={memory_mb}", responses], out)
+    with open(responses + ".json") as f:
+        timing = json.load(f).get("timing", {})
+    return {"memory_mb": memory_mb, "seconds": run["seconds"], "tools": run["tools"],
+            "identical": sha256(responses) == before, "peak_rss_mb": timing.get("peak_rss_mb", 0.0),
+            "loads": [timing[k] for k in ("load_average_start", "load_average_end") if k in timing]}
 
 
 def write(out, runs, st, output):
@@ -291,6 +323,26 @@ def write(out, runs, st, output):
     lines += [
         f"- Peak memory of any step: **{peak:.0f} MB** "
         f"({max(st, key=lambda n: st[n]['rss'])}). Target: 4096 MB with the default options.",
+    ]
+    sm = runs.get("streamed")
+    if sm:
+        mb = sm["memory_mb"]
+        over = [n for n in names if st[n]["rss"] > mb and n != "extract-responses"]
+        ran = ", ".join(t for t, _ in sm["tools"]) or "none"
+        if over:
+            rest = (f"Steps above {mb} MB with their defaults: "
+                    + ", ".join(f"{n}{' *' if n in SIMULATION else ''} ({st[n]['rss']:.0f} MB)" for n in over) + ".")
+        elif sm["peak_rss_mb"] <= mb:
+            rest = f"No other step exceeds {mb} MB with its defaults: the whole chain runs within {mb} MB."
+        else:
+            rest = f"No other step exceeds {mb} MB with its defaults; the streamed extraction does."
+        lines += [
+            f"- Streamed: extraction again with `MEMORY_MB={mb}` (ran: {ran}; {fmt(sm['seconds'])} s wall, "
+            f"load {load_range(sm['loads'])}) peaks at **{sm['peak_rss_mb']:.0f} MB**, its responses.h5 "
+            f"{'byte-identical to' if sm['identical'] else 'DIFFERENT from'} the default's. {rest} "
+            f"Target: {mb} MB streamed.",
+        ]
+    lines += [
         "",
         "## Re-runs",
         "",
