@@ -180,25 +180,36 @@ def main():
     os.makedirs(out)
     variables = a.var + [f"TERMS={a.terms}"]
     record = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "cores": os.cpu_count(),
-              "jobs": a.jobs, "args": " ".join(f"--var {v}" for v in a.var), "runs": []}
+              "jobs": a.jobs, "args": " ".join(f"--var {v}" for v in a.var), "runs": [],
+              "planned": ["nothing changed", "calib/homography.json touched",
+                          f"TERMS {a.terms} -> {a.terms + 1}", f"MEMORY_MB={a.memory_mb}"]}
+
+    def save(st):
+        """The record so far, and the page from it: an hours-long run shows what it has measured."""
+        with open(os.path.join(out, "performance-runs.json"), "w") as f:
+            json.dump({"record": record, "stages": st}, f, indent=1)
+        write(out, record, st, a.output)
+
     first = run_make("from nothing", out, bin_dir, a.jobs, variables, out)
     record["runs"].append(first)
     st = stages(out)
+    save(st)
     again = run_make("nothing changed", out, bin_dir, a.jobs, variables, out)
     check(again, [], [t for t, _ in first["tools"]])
     record["runs"].append(again)
+    save(st)
     os.utime(os.path.join(out, "calib", "homography.json"))
     recal = run_make("calib/homography.json touched", out, bin_dir, a.jobs, variables, out)
     check(recal, ["extract-responses", "nmf"], ACQUISITION)
     record["runs"].append(recal)
+    save(st)
     terms = run_make(f"TERMS {a.terms} -> {a.terms + 1}", out, bin_dir, a.jobs,
                      a.var + [f"TERMS={a.terms + 1}"], out)
     check(terms, ["nmf"], ACQUISITION + ("psf-fit", "extract-responses", "cluster"))
     record["runs"].append(terms)
+    save(st)
     record["streamed"] = streamed(out, bin_dir, a.jobs, a.var + [f"TERMS={a.terms + 1}"], a.memory_mb)
-    with open(os.path.join(out, "performance-runs.json"), "w") as f:
-        json.dump({"record": record, "stages": st}, f, indent=1)
-    write(out, record, st, a.output)
+    save(st)
     bad = [r for r in record["runs"][1:] if not r["expected"]]
     for r in bad:
         print(f"performance.py: error: the re-run '{r['label']}' {r['why']}", file=sys.stderr)
@@ -264,6 +275,14 @@ def write(out, runs, st, output):
         "the machine's 1-minute load average when it started and ended), so each is quoted with the "
         "load it was measured under: on two cores a load above 2 means the step shared them.",
         "",
+    ]
+    done = {r["label"] for r in runs["runs"]} | ({f"MEMORY_MB={runs['streamed']['memory_mb']}"}
+                                                 if runs.get("streamed") else set())
+    pending = [p for p in runs.get("planned", []) if p not in done]
+    if pending:
+        lines += [f"**Incomplete: the run is still going or was stopped; not measured yet: "
+                  f"{', '.join(pending)}.**", ""]
+    lines += [
         "## Captures to report",
         "",
         f"The whole recipe from nothing: **{fmt(first['seconds'] / 60)} minutes** wall "
@@ -360,7 +379,8 @@ def write(out, runs, st, output):
         "the blur fit (psf-fit reads the mapping), extraction and everything that reads the "
         "responses, but none of the captures, merges, demosaics or the homography fit; with a new "
         "TERMS, nmf and what depends on it, not the acquisition, extraction or clustering. "
-        + ("All three did as they should." if all(r.get("expected") for r in runs["runs"][1:]) else
+        + ("Not all of them have run yet." if len(runs["runs"]) < 4 else
+           "All three did as they should." if all(r.get("expected") for r in runs["runs"][1:]) else
            "Not as they should: " + "; ".join(f"{r['label']}: {r['why']}" for r in runs["runs"][1:]
                                               if not r.get("expected")) + "."),
         "",

@@ -27,6 +27,8 @@ load test_helper
   grep -q "ms per point" performance.md || false
   grep -q "Front end per bracket" performance.md || false
   grep -q "All three did as they should" performance.md || false
+  # Written after each run; complete at the end.
+  ! grep -q "Incomplete" performance.md || { cat performance.md; false; }
   # The streamed extraction ran alone and gave the default's bytes.
   grep -q "Streamed: extraction again with .MEMORY_MB=1024. (ran: extract-responses;.*byte-identical to the default" \
     performance.md || { cat performance.md; false; }
