@@ -140,31 +140,44 @@ void pass_x(float* buf, int rows, int first_row, const Layout& l, std::span<cons
   }
 }
 
-// Along y: the lines o_y = p_y + d_y through the output rows [y0, y1), from `in` (grid rows
+// Along y: the lines o_y = p_y + d_y through the output rows [y0, y1) of `buf` (grid rows
 // [first_row, first_row + rows): every row those lines and their boundary estimates reach,
-// clipped to the grid) into `out` (same rows; only [y0, y1) is complete). `est` is scratch.
-void pass_y(const float* in, float* est, float* out, int rows, int first_row, int y0, int y1, int height,
-            const Layout& l, std::span<const std::uint8_t> valid, const LineSolver& solver, bool lost) {
-  const std::size_t count = std::size_t(rows) * l.w * l.k * l.k * 3;
-  std::copy(in, in + count, est);
+// clipped to the grid), in place: rows [y0, y1) end corrected, the others are left as they
+// were. A line (px, dx, c) reads and writes only its own entries, so each is gathered into a
+// thread's scratch, corrected there through every pass and its rows [y0, y1) put back: one
+// block buffer instead of three (data, estimate, result), and the same values.
+void pass_y(float* buf, int rows, int first_row, int y0, int y1, int height, const Layout& l,
+            std::span<const std::uint8_t> valid, const LineSolver& solver, bool lost) {
+  const std::size_t line_floats = std::size_t(rows) * l.k;  // [row][dy]
   const int last_row = first_row + rows - 1;
-  for (int pass = 0; pass < kPasses; ++pass) {
-    // A pass feeds the next one's estimates at the runs' ends: h more lines on either side.
-    const int extra = (kPasses - 1 - pass) * solver.half();
-    const int olo = y0 - l.r - extra, ohi = y1 - 1 + l.r + extra;
-    const long lines = long(l.w) * l.k * 3;
-#pragma omp parallel for schedule(static)
+  const long lines = long(l.w) * l.k * 3;
+#pragma omp parallel
+  {
+    std::vector<float> in(line_floats), est(line_floats), out(line_floats);
+#pragma omp for schedule(static)
     for (long t = 0; t < lines; ++t) {
       const int px = int(t / (l.k * 3)), dx = int(t / 3 % l.k) - l.r, c = int(t % 3);
-      const auto at = [&](auto* base) {
-        return [&l, base, first_row, px, dx, c](int p, int d) { return base + l.at(p - first_row, px, dx, d, c); };
+      const auto entry = [&](int row, int dy) -> float& { return buf[l.at(row, px, dx, dy, c)]; };
+      for (int row = 0; row < rows; ++row)
+        for (int dy = -l.r; dy <= l.r; ++dy) in[std::size_t(row) * l.k + (dy + l.r)] = entry(row, dy);
+      std::copy(in.begin(), in.end(), est.begin());
+      std::fill(out.begin(), out.end(), 0.0f);
+      const auto at = [&](float* base) {
+        return [&l, base, first_row](int p, int d) { return base + std::size_t(p - first_row) * l.k + (d + l.r); };
       };
-      for (int oy = olo; oy <= ohi; ++oy)
-        for_each_run(std::max(first_row, oy - l.r), std::min(last_row, oy + l.r),
-                     [&](int py) { return valid[std::size_t(py) * l.w + px] != 0; },
-                     [&](int s, int n) { solver.solve(oy, s, n, l.r, height - 1, lost, at(in), at(est), at(out)); });
+      for (int pass = 0; pass < kPasses; ++pass) {
+        // A pass feeds the next one's estimates at the runs' ends: h more lines on either side.
+        const int extra = (kPasses - 1 - pass) * solver.half();
+        const int olo = y0 - l.r - extra, ohi = y1 - 1 + l.r + extra;
+        for (int oy = olo; oy <= ohi; ++oy)
+          for_each_run(std::max(first_row, oy - l.r), std::min(last_row, oy + l.r),
+                       [&](int py) { return valid[std::size_t(py) * l.w + px] != 0; },
+                       [&](int s, int n) { solver.solve(oy, s, n, l.r, height - 1, lost, at(in.data()), at(est.data()), at(out.data())); });
+        if (pass + 1 < kPasses) std::copy(out.begin(), out.end(), est.begin());
+      }
+      for (int row = y0 - first_row; row < y1 - first_row; ++row)
+        for (int dy = -l.r; dy <= l.r; ++dy) entry(row, dy) = out[std::size_t(row) * l.k + (dy + l.r)];
     }
-    if (pass + 1 < kPasses) std::copy(out, out + count, est);
   }
 }
 
@@ -217,15 +230,15 @@ DefocusStats undo_input_defocus(const Reader& in, Writer& out, const DefocusOpti
   const std::optional<LineSolver> solver =
       sharp ? std::nullopt : std::optional<LineSolver>(std::in_place, taps, info.kernel_size, opt.tikhonov);
   // B output rows need the lines through them (2r rows on either side) and the lines that
-  // feed their boundary estimates (h more per pass after the first); three buffers of those.
+  // feed their boundary estimates (h more per pass after the first); one buffer of those.
   const std::size_t row_bytes = info.row_floats() * sizeof(float);
   const int halo = sharp ? 0 : 2 * l.r + (kPasses - 1) * solver->half();
   // Every row at once when they fit (the halo is clipped to the grid).
   const long fit = opt.memory_budget >= defocus_one_block_bytes(info)
                        ? long(info.height)
-                       : long(opt.memory_budget / (3 * row_bytes)) - 2L * halo;
+                       : long(opt.memory_budget / row_bytes) - 2L * halo;
   const int block = int(std::clamp<long>(fit, 1, info.height));
-  std::vector<float> buf, est, res;
+  std::vector<float> buf;
   long rows_read = 0;
   for (int y0 = 0; y0 < info.height; y0 += block) {
     const int y1 = std::min(info.height, y0 + block);
@@ -236,11 +249,8 @@ DefocusStats undo_input_defocus(const Reader& in, Writer& out, const DefocusOpti
     in.read_rows(r0, r1 - r0, buf);
     float* first = buf.data() + std::size_t(y0 - r0) * info.row_floats();
     if (!sharp) {
-      est.resize(rows_floats);
-      res.assign(rows_floats, 0.0f);
       pass_x(buf.data(), r1 - r0, r0, l, valid, *solver, lost);
-      pass_y(buf.data(), est.data(), res.data(), r1 - r0, r0, y0, y1, info.height, l, valid, *solver, lost);
-      first = res.data() + std::size_t(y0 - r0) * info.row_floats();
+      pass_y(buf.data(), r1 - r0, r0, y0, y1, info.height, l, valid, *solver, lost);
     }
     const std::size_t count = std::size_t(y1 - y0) * info.row_floats();
     for (std::size_t i = 0; i < count; ++i)
@@ -259,7 +269,7 @@ DefocusStats undo_input_defocus(const Reader& in, Writer& out, const DefocusOpti
 }
 
 std::size_t defocus_one_block_bytes(const Info& info) {
-  return 3 * std::size_t(info.height) * info.row_floats() * sizeof(float);  // buf, est, res
+  return std::size_t(info.height) * info.row_floats() * sizeof(float);
 }
 
 }  // namespace tl::responses

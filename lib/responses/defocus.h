@@ -35,8 +35,8 @@
 // millions of times; Eigen does the per-length matrices.
 //
 // Memory: B output rows need the rows around them that their lines reach (2 (K / 2) plus the
-// taps' half-width), three buffers of them; B is what `memory_budget` allows (all rows when it
-// allows). The result does not depend on B.
+// taps' half-width), one buffer of them (each line is corrected in a thread's scratch); B is
+// what `memory_budget` allows (all rows when it allows). The result does not depend on B.
 
 #include <cstddef>
 #include <span>

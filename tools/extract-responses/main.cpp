@@ -97,7 +97,7 @@ int main(int argc, char** argv) {
               1, 16);
   tool.option("--pixel-pitch", opt.pixel_pitch_mm, "Size of a projector pixel on the sample, mm");
   tool.option("--memory-mb", memory_mb,
-              "Budget for buffered output rows, MB (the defocus correction: three copies of the "
+              "Budget for buffered output rows, MB (the defocus correction holds one copy of the "
               "rows in flight; when they do not all fit, each block re-reads the rows its lines "
               "reach, and a small budget multiplies the time: a note says so)",
               1, 1 << 20);
