@@ -26,8 +26,8 @@ SUPERSAMPLE ?= 3
 PIXEL_PITCH ?= 0.1
 # The white cover's albedo (R,G,B or one value): white balance maps its capture to it.
 ALBEDO ?= 0.8
-# extract-responses --memory-mb: its buffered rows and the defocus correction's three copies of
-# them (898 MB at the papers' 128 x 128 points, K = 39; less multiplies that step's time).
+# extract-responses --memory-mb: its buffered rows and the defocus correction's one copy of them
+# (286 MB at the papers' 128 x 128 points, K = 39; less multiplies that step's time).
 MEMORY_MB ?= 2048
 # Ground-truth responses.h5 of the same grid and K to compare with: a comparison step
 # (rig-sim responses-error -> $(OUT)/responses-error.json); extract-responses never reads it.
@@ -45,6 +45,9 @@ EXTRACT_PSF := $(if $(PSF_SIGMA),,$(OUT)/calib/psf.json)
 # What the light a defocused projector spreads past the ROI's edge lands on (extract-responses
 # --beyond-roi): sample (the sample goes on past the ROI) or nothing (it ends at the ROI's edge).
 BEYOND_ROI ?= sample
+# extract-responses --threads (0: every core). Not a parameter of the result (the responses are
+# byte-identical for any count), so it stays out of params/extract.json and a change re-runs nothing.
+EXTRACT_THREADS ?= 0
 
 extract_params = {"kernel-size": $(KERNEL), "supersample": $(SUPERSAMPLE), "pixel-pitch": $(PIXEL_PITCH), "reference": "$(ALBEDO)", "memory-mb": $(MEMORY_MB), "method": "$(EXTRACT_METHOD)", "solver": "$(EXTRACT_SOLVER)", "beyond-roi": "$(BEYOND_ROI)"$(if $(PSF_SIGMA),$(comma) "psf-sigma": $(PSF_SIGMA))}
 $(call keep-params,extract)
@@ -86,7 +89,7 @@ $(OUT)/responses.h5: $(GRID_RGB) $(OUT)/rgb/white.exr $(OUT)/calib/homography.js
     $(PATTERNS) $(PARAMS)/extract.json $(BIN)/extract-responses
 	$(BIN)/extract-responses --params $(PARAMS)/extract.json --patterns $(PATTERNS) \
 	  --homography $(OUT)/calib/homography.json $(if $(EXTRACT_PSF),--psf $(EXTRACT_PSF)) \
-	  --images $(OUT)/rgb --white $(OUT)/rgb/white.exr -o $@ --overwrite --quiet
+	  --images $(OUT)/rgb --white $(OUT)/rgb/white.exr --threads $(EXTRACT_THREADS) -o $@ --overwrite --quiet
 	@touch $@
 
 # Virtual rig only: the responses against the ground truth they were measured from.

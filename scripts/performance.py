@@ -2,13 +2,14 @@
 """Runs examples/marble-paper from nothing, then its re-runs, and writes docs/performance.md.
 
     scripts/performance.py [--out out/marble-paper] [-o docs/performance.md] [--bin build/bin] \
-        [--jobs 2] [--var NAME=VALUE ...]
+        [--jobs 2] [--var NAME=VALUE ...] [--page]
 
 `make performance` runs it at the paper size (hours on two cores); tests/cli/performance.bats
 runs it on a reduced grid through --var (MATERIAL, ROI, SPACING, KERNEL). The runs: the recipe
 from nothing (OUT is emptied first), a re-run with nothing changed, one after touching
 calib/homography.json, one with TERMS raised by one (OUT is left at that TERMS), then the
-extraction alone at MEMORY_MB=1024, checked byte-identical to the default's. Each is timed
+extraction alone at MEMORY_MB=1024 and then on one core (EXTRACT_THREADS=1), each checked
+byte-identical to the default's. Each is timed
 with the machine's load before and after, and the tools it ran are read from make's output and
 checked against what should run. The per-stage table comes from the manifests the first run
 left (each tool's `timing.process_seconds`, `cpu_seconds`, `peak_rss_mb`, the load when it
@@ -69,6 +70,10 @@ def stages(out):
             s["cpu"] += t.get("cpu_seconds", 0.0)
             s["rss"] = max(s["rss"], t.get("peak_rss_mb", 0.0))
         s["loads"] += [t[k] for k in ("load_average_start", "load_average_end") if k in t]
+        # An iterative fit's iterations and whether its tolerance stopped it (nmf, knmf).
+        fit = doc.get("stats", {})
+        if isinstance(fit, dict) and "iterations" in fit and "converged" in fit and "iterations" not in s:
+            s["iterations"], s["converged"] = fit["iterations"], bool(fit["converged"])
         for o in doc.get("outputs", []):
             p = o.get("path", "")
             if not os.path.isabs(p):
@@ -168,8 +173,19 @@ def main():
                     help="a make variable for every run (e.g. a reduced ROI)")
     ap.add_argument("--terms", type=int, default=16, help="the recipe's TERMS (the re-run uses one more)")
     ap.add_argument("--memory-mb", type=int, default=1024,
-                    help="the streamed run's MEMORY_MB (extraction re-run at it, checked byte-identical)")
+                    help="MEMORY_MB of the extraction run again last (its peak memory; checked byte-identical)")
+    ap.add_argument("--page", action="store_true",
+                    help="run nothing: write the page again from OUT's performance-runs.json")
     a = ap.parse_args()
+    if a.page:
+        saved = os.path.join(os.path.abspath(a.out), "performance-runs.json")
+        try:
+            with open(saved) as f:
+                doc = json.load(f)
+        except (OSError, ValueError) as e:
+            ap.error(f"--page: cannot read {saved} ({e}); run performance.py without --page first")
+        write(os.path.abspath(a.out), doc["record"], doc["stages"], a.output)
+        return 0
     for v in a.var:
         if "=" not in v:
             ap.error(f"--var: expected NAME=VALUE, got {v!r}")
@@ -182,7 +198,7 @@ def main():
     record = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "cores": os.cpu_count(),
               "jobs": a.jobs, "args": " ".join(f"--var {v}" for v in a.var), "runs": [],
               "planned": ["nothing changed", "calib/homography.json touched",
-                          f"TERMS {a.terms} -> {a.terms + 1}", f"MEMORY_MB={a.memory_mb}"]}
+                          f"TERMS {a.terms} -> {a.terms + 1}", f"MEMORY_MB={a.memory_mb}", "one core"]}
 
     def save(st):
         """The record so far, and the page from it: an hours-long run shows what it has measured."""
@@ -208,16 +224,25 @@ def main():
     check(terms, ["nmf"], ACQUISITION + ("psf-fit", "extract-responses", "cluster"))
     record["runs"].append(terms)
     save(st)
-    record["streamed"] = streamed(out, bin_dir, a.jobs, a.var + [f"TERMS={a.terms + 1}"], a.memory_mb)
+    default = sha256(os.path.join(out, "responses.h5"))
+    record["streamed"] = extraction_again(f"MEMORY_MB={a.memory_mb}", out, bin_dir, a.jobs,
+                                          a.var + [f"TERMS={a.terms + 1}", f"MEMORY_MB={a.memory_mb}"], default)
+    record["streamed"]["memory_mb"] = a.memory_mb
+    save(st)
+    # Back at the default budget, so the extraction's parameters change again and it runs.
+    record["one_core"] = extraction_again("one core", out, bin_dir, a.jobs,
+                                          a.var + [f"TERMS={a.terms + 1}", "EXTRACT_THREADS=1"], default)
     save(st)
     bad = [r for r in record["runs"][1:] if not r["expected"]]
     for r in bad:
         print(f"performance.py: error: the re-run '{r['label']}' {r['why']}", file=sys.stderr)
-    s = record["streamed"]
-    if not s["identical"]:
-        print(f"performance.py: error: responses.h5 at MEMORY_MB={s['memory_mb']} differs from the "
-              "default's; the streamed extraction must give the same bytes", file=sys.stderr)
-    return 1 if bad or not s["identical"] else 0
+    for key in ("streamed", "one_core"):
+        if not record[key]["identical"]:
+            bad.append(key)
+            print(f"performance.py: error: responses.h5 of the run '{record[key]['label']}' differs from "
+                  "the default's; the extraction must give the same bytes whatever its budget and threads",
+                  file=sys.stderr)
+    return 1 if bad else 0
 
 
 def sha256(path):
@@ -228,19 +253,53 @@ def sha256(path):
     return h.hexdigest()
 
 
-def streamed(out, bin_dir, jobs, variables, memory_mb):
-    """Extraction again at MEMORY_MB=memory_mb: its peak memory, and whether its responses.h5 is
-    byte-identical to the default run's. Last, because it leaves OUT's extraction at that budget."""
+def extraction_again(label, out, bin_dir, jobs, variables, default_sha):
+    """Extraction alone again with `variables` (one of them a changed extraction parameter, so that
+    make runs it): its time and peak memory, and whether its responses.h5 is byte-identical to
+    the default run's (`default_sha`). It leaves OUT's extraction at those variables."""
     responses = os.path.join(out, "responses.h5")
-    before = sha256(responses)
-    # The target alone: only the extraction's parameters change, so only it runs.
-    run = run_make(f"MEMORY_MB={memory_mb}", out, bin_dir, jobs,
-                   variables + [f"MEMORY_MB={memory_mb}", responses], out)
+    run = run_make(label, out, bin_dir, jobs, variables + [responses], out)
     with open(responses + ".json") as f:
         timing = json.load(f).get("timing", {})
-    return {"memory_mb": memory_mb, "seconds": run["seconds"], "tools": run["tools"],
-            "identical": sha256(responses) == before, "peak_rss_mb": timing.get("peak_rss_mb", 0.0),
+    return {"label": label, "seconds": run["seconds"], "tools": run["tools"],
+            "identical": sha256(responses) == default_sha,
+            "process_seconds": timing.get("process_seconds", 0.0), "cpu_seconds": timing.get("cpu_seconds", 0.0),
+            "peak_rss_mb": timing.get("peak_rss_mb", 0.0),
             "loads": [timing[k] for k in ("load_average_start", "load_average_end") if k in timing]}
+
+
+def factor_times(out, st):
+    """nmf's and knmf's time in the run from nothing against what docs/results.md states for the
+    same recipe (its marble-T16-C1 row: the paper preset, 16 terms, one cluster)."""
+    try:
+        with open(os.path.join(ROOT, "docs", "results.json")) as f:
+            rows = {r["method"]: r for r in json.load(f) if r.get("run") == "marble-T16-C1"}
+    except (OSError, ValueError):
+        rows = {}
+    lines = []
+    for method in ("nmf", "knmf"):
+        s = st.get(method)
+        if not s or not s["walls"]:
+            continue
+        try:
+            with open(os.path.join(out, "params", f"{method}.json")) as f:
+                p = json.load(f)
+        except (OSError, ValueError):
+            p = {}
+        if "iterations" in s:
+            fit = (f"{s['iterations']} iterations of at most {p.get('iterations', '?')}, "
+                   + (f"stopped by the tolerance ({p.get('tolerance', '?')} of the error per iteration)"
+                      if s["converged"] else "stopped by the budget, not the tolerance"))
+        else:
+            fit = f"at most {p.get('iterations', '?')} iterations"
+        ref = rows.get(method)
+        stated = (f"docs/results.md states {ref['seconds']:.0f} s for its marble-T16-C1 row (the same preset, "
+                  f"terms and clusters, fitted to the ground truth at `make results`' budgets on a loaded "
+                  f"machine): {'within' if s['walls'][0] <= ref['seconds'] else 'over'} it"
+                  if ref and "seconds" in ref else "docs/results.md states no time for it")
+        lines.append(f"- {method} ({fit}): **{fmt(s['walls'][0])} s** wall in the run from nothing "
+                     f"(load {load_range(s['loads'])}); {stated}.")
+    return lines
 
 
 def write(out, runs, st, output):
@@ -276,8 +335,7 @@ def write(out, runs, st, output):
         "load it was measured under: on two cores a load above 2 means the step shared them.",
         "",
     ]
-    done = {r["label"] for r in runs["runs"]} | ({f"MEMORY_MB={runs['streamed']['memory_mb']}"}
-                                                 if runs.get("streamed") else set())
+    done = {r["label"] for r in runs["runs"]} | {runs[k]["label"] for k in ("streamed", "one_core") if k in runs}
     pending = [p for p in runs.get("planned", []) if p not in done]
     if pending:
         lines += [f"**Incomplete: the run is still going or was stopped; not measured yet: "
@@ -325,6 +383,15 @@ def write(out, runs, st, output):
             f"Cholesky factors {inv.get('factor_nonzeros', 0) / 1e6:.1f} M non-zeros built in "
             f"{inv.get('factor_seconds', 0):.1f} s; load {load_range(ex['loads'])}). Target: 5 ms at K = 39.",
         ]
+        one = runs.get("one_core")
+        if one:
+            ms1 = 1e3 * one["process_seconds"] / points
+            lines.append(
+                f"- extract-responses on one core (`EXTRACT_THREADS=1`, alone again): **{ms1:.2f} ms per point** "
+                f"({fmt(one['process_seconds'])} s, {1e3 * one['cpu_seconds'] / points:.2f} ms CPU; load "
+                f"{load_range(one['loads'])}), its responses.h5 "
+                f"{'byte-identical to' if one['identical'] else 'DIFFERENT from'} the two threads'. "
+                f"Target: 5 ms per point on one core: {'met' if ms1 <= 5 else 'missed'}.")
     hm, dm = st.get("hdr-merge"), st.get("demosaic")
     if hm and dm and brackets:
         # hdr-merge and demosaic also process the calibration's captures; per bracket means.
@@ -354,13 +421,14 @@ def write(out, runs, st, output):
         elif sm["peak_rss_mb"] <= mb:
             rest = f"No other step exceeds {mb} MB with its defaults: the whole chain runs within {mb} MB."
         else:
-            rest = f"No other step exceeds {mb} MB with its defaults; the streamed extraction does."
+            rest = f"No other step exceeds {mb} MB with its defaults; the extraction at that budget does."
         lines += [
-            f"- Streamed: extraction again with `MEMORY_MB={mb}` (ran: {ran}; {fmt(sm['seconds'])} s wall, "
+            f"- Within {mb} MB: extraction again with `MEMORY_MB={mb}` (ran: {ran}; {fmt(sm['seconds'])} s wall, "
             f"load {load_range(sm['loads'])}) peaks at **{sm['peak_rss_mb']:.0f} MB**, its responses.h5 "
             f"{'byte-identical to' if sm['identical'] else 'DIFFERENT from'} the default's. {rest} "
-            f"Target: {mb} MB streamed.",
+            f"Target: 1024 MB at a stated budget.",
         ]
+    lines += factor_times(out, st)
     lines += [
         "",
         "## Re-runs",

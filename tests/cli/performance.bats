@@ -29,9 +29,21 @@ load test_helper
   grep -q "All three did as they should" performance.md || false
   # Written after each run; complete at the end.
   ! grep -q "Incomplete" performance.md || { cat performance.md; false; }
-  # The streamed extraction ran alone and gave the default's bytes.
-  grep -q "Streamed: extraction again with .MEMORY_MB=1024. (ran: extract-responses;.*byte-identical to the default" \
+  # The extraction at MEMORY_MB=1024 ran alone and gave the default's bytes.
+  grep -q "Within 1024 MB: extraction again with .MEMORY_MB=1024. (ran: extract-responses;.*byte-identical to the default" \
     performance.md || { cat performance.md; false; }
+  # nmf's and knmf's times stand beside what docs/results.md states.
+  grep -q "^- knmf ([0-9]* iterations of at most 30, .*docs/results.md states [0-9]* s" performance.md || false
+  # Extraction on one core, alone, gave the two threads' bytes.
+  grep -q "on one core (.EXTRACT_THREADS=1., alone again): .*byte-identical to the two threads'" \
+    performance.md || false
+  # --page writes the same page again from the saved record, running nothing.
+  run /usr/bin/python3 "$TL_SOURCE_DIR/scripts/performance.py" --out "$PWD/run" --page -o again.md
+  assert_success
+  cmp performance.md again.md
+  run /usr/bin/python3 "$TL_SOURCE_DIR/scripts/performance.py" --out "$PWD/nothing" --page -o x.md
+  assert_failure
+  [[ $output == *"error: --page: cannot read"*"run performance.py without --page first"* ]] || false
   # The re-run with nothing changed ran nothing.
   grep -q "| nothing changed | .* | none |" performance.md || false
   # The manifests record what the page sums.
