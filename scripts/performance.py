@@ -196,9 +196,10 @@ def main():
     os.makedirs(out)
     variables = a.var + [f"TERMS={a.terms}"]
     record = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "cores": os.cpu_count(),
-              "jobs": a.jobs, "args": " ".join(f"--var {v}" for v in a.var), "runs": [],
-              "planned": ["nothing changed", "calib/homography.json touched",
-                          f"TERMS {a.terms} -> {a.terms + 1}", f"MEMORY_MB={a.memory_mb}", "one core"]}
+              "jobs": a.jobs, "args": " ".join(f"--var {v}" for v in a.var), "runs": []}
+    # Every run after the first, by the label the page and the Incomplete line name it by.
+    record["planned"] = planned = ["nothing changed", "calib/homography.json touched",
+                                   f"TERMS {a.terms} -> {a.terms + 1}", f"MEMORY_MB={a.memory_mb}", "one core"]
 
     def save(st):
         """The record so far, and the page from it: an hours-long run shows what it has measured."""
@@ -210,27 +211,27 @@ def main():
     record["runs"].append(first)
     st = stages(out)
     save(st)
-    again = run_make("nothing changed", out, bin_dir, a.jobs, variables, out)
+    again = run_make(planned[0], out, bin_dir, a.jobs, variables, out)
     check(again, [], [t for t, _ in first["tools"]])
     record["runs"].append(again)
     save(st)
     os.utime(os.path.join(out, "calib", "homography.json"))
-    recal = run_make("calib/homography.json touched", out, bin_dir, a.jobs, variables, out)
+    recal = run_make(planned[1], out, bin_dir, a.jobs, variables, out)
     check(recal, ["extract-responses", "nmf"], ACQUISITION)
     record["runs"].append(recal)
     save(st)
-    terms = run_make(f"TERMS {a.terms} -> {a.terms + 1}", out, bin_dir, a.jobs,
+    terms = run_make(planned[2], out, bin_dir, a.jobs,
                      a.var + [f"TERMS={a.terms + 1}"], out)
     check(terms, ["nmf"], ACQUISITION + ("psf-fit", "extract-responses", "cluster"))
     record["runs"].append(terms)
     save(st)
     default = sha256(os.path.join(out, "responses.h5"))
-    record["streamed"] = extraction_again(f"MEMORY_MB={a.memory_mb}", out, bin_dir, a.jobs,
+    record["streamed"] = extraction_again(planned[3], out, bin_dir, a.jobs,
                                           a.var + [f"TERMS={a.terms + 1}", f"MEMORY_MB={a.memory_mb}"], default)
     record["streamed"]["memory_mb"] = a.memory_mb
     save(st)
     # Back at the default budget, so the extraction's parameters change again and it runs.
-    record["one_core"] = extraction_again("one core", out, bin_dir, a.jobs,
+    record["one_core"] = extraction_again(planned[4], out, bin_dir, a.jobs,
                                           a.var + [f"TERMS={a.terms + 1}", "EXTRACT_THREADS=1"], default)
     save(st)
     bad = [r for r in record["runs"][1:] if not r["expected"]]
