@@ -38,6 +38,10 @@ packages=(
   python3 python3-jsonschema
   # make results: scikit-learn's NMF as the outside anchor (scripts/sklearn_nmf.py), the curve
   python3-numpy python3-h5py python3-sklearn python3-matplotlib
+  # report.html checked in a real browser (tests/browser_check.py); the man pages (pandoc)
+  chromium chromium-driver python3-selenium pandoc
+  # examples/python checks its Rd against relight's EXR output, read with OpenCV
+  python3-opencv
 )
 
 if ((fuzz)); then
