@@ -268,7 +268,7 @@ double preview_white(const exr::Image& image) {
   return white > 0 ? white : 1;
 }
 
-void write_preview(const fs::path& path, const exr::Image& image, double white) {
+cv::Mat preview_image(const exr::Image& image, double white) {
   if (!(white > 0)) white = preview_white(image);
   cv::Mat m(image.height, image.width, image.channels == 1 ? CV_8UC1 : CV_8UC3);
   for (int y = 0; y < image.height; ++y)
@@ -279,6 +279,11 @@ void write_preview(const fs::path& path, const exr::Image& image, double white) 
         m.ptr<std::uint8_t>(y)[x * image.channels + dst] =
             std::uint8_t(std::lround(255 * linear_to_srgb(v)));
       }
+  return m;
+}
+
+void write_preview(const fs::path& path, const exr::Image& image, double white) {
+  const cv::Mat m = preview_image(image, white);
   std::vector<unsigned char> png;
   if (!cv::imencode(".png", m, png))
     throw Error("OpenCV could not encode " + quote(path.string()) + " as PNG");

@@ -16,6 +16,8 @@
 #include <filesystem>
 #include <string>
 
+#include <opencv2/core.hpp>
+
 #include "factor/model.h"
 #include "io/exr.h"
 #include "responses/responses.h"
@@ -76,6 +78,8 @@ Comparison compare(const exr::Image& a, const exr::Image& b);
 // An 8-bit sRGB PNG of `image` for viewing: linear values scaled so that `white` maps to 1
 // (0: preview_white(image)), clipped, sRGB-encoded. Written atomically.
 void write_preview(const fs::path& path, const exr::Image& image, double white = 0);
+// The same picture as an 8-bit OpenCV image (BGR, or grey for one channel).
+cv::Mat preview_image(const exr::Image& image, double white = 0);
 // The image's 99.5th percentile value (1 for a black image): a preview's white.
 double preview_white(const exr::Image& image);
 
