@@ -13,7 +13,8 @@
 #   export-textures -> $(FACTOR)/textures/<model>/material.json + EXR textures for renderers
 #   relight         -> $(FACTOR)/relight/{measured,<model>}.exr   the sample under RELIGHT_IMAGE
 #                      (measured responses vs each model, compared in the model's manifest)
-#   sss-report      -> $(OUT)/report.json, $(OUT)/report.md
+#   sss-report      -> $(OUT)/report.json, $(OUT)/report.md, and the page with the pictures:
+#                      $(OUT)/report.html (PNGs in $(OUT)/report/)
 #
 #   make -f pipelines/factor.mk RESPONSES=responses.h5 OUT=out/marble CLUSTERS=1 TERMS=16
 #
@@ -34,6 +35,8 @@ PSF_MODEL ?=
 CAMERA_ERROR ?=
 # The measured responses against ground truth (rig-sim responses-error), for the report.
 RESPONSES_ERROR ?=
+# The white capture (demosaiced, camera view) report.html shows; empty: none.
+WHITE_CAPTURE ?=
 
 # cluster: one cluster per basis material of the sample.
 CLUSTERS ?= 1
@@ -149,10 +152,13 @@ EVALS := $(foreach m,$(MODELS),$(FACTOR)/eval/$(m).exr $(if $(TRUTH),$(FACTOR)/e
 report_name = $(if $(filter svdga,$1),svd-ga,$1)
 report_method = --method $(call report_name,$1) $(call model_file,$1) $(FACTOR)/eval/$1.exr $(if $(TRUTH),$(FACTOR)/eval/$1-truth.exr)
 
-$(OUT)/report.json: $(EVALS) $(HOMOGRAPHY) $(PSF_MODEL) $(CAMERA_ERROR) $(RESPONSES_ERROR) $(BIN)/sss-report
+$(OUT)/report.json: $(EVALS) $(HOMOGRAPHY) $(PSF_MODEL) $(CAMERA_ERROR) $(RESPONSES_ERROR) $(WHITE_CAPTURE) \
+    $(FACTOR)/clusters.h5 $(RESPONSES) $(BIN)/sss-report
 	$(BIN)/sss-report $(if $(HOMOGRAPHY),--homography $(HOMOGRAPHY)) $(if $(PSF_MODEL),--psf $(PSF_MODEL)) \
 	  $(if $(CAMERA_ERROR),--camera-error $(CAMERA_ERROR)) \
 	  $(if $(RESPONSES_ERROR),--responses-error $(RESPONSES_ERROR)) \
 	  $(foreach m,$(MODELS),$(call report_method,$(m))) \
-	  -o $@ --markdown $(OUT)/report.md --overwrite --quiet
+	  -o $@ --markdown $(OUT)/report.md --html $(OUT)/report.html \
+	  --clusters $(FACTOR)/clusters.h5 --responses $(RESPONSES) $(if $(WHITE_CAPTURE),--white $(WHITE_CAPTURE)) \
+	  --overwrite --quiet
 	@touch $@

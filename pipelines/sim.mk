@@ -24,6 +24,7 @@ HOMOGRAPHY := $(OUT)/calib/homography.json
 PSF_MODEL := $(OUT)/calib/psf.json
 CAMERA_ERROR := $(OUT)/calib/camera-error.json
 RESPONSES_ERROR := $(OUT)/responses-error.json
+WHITE_CAPTURE := $(OUT)/rgb/white.exr
 
 # The ROI origin is grid point (0, 0) of the truth.
 # The virtual sample is the ROI's size, on black (docs/rig.md): the light a defocused projector

@@ -205,66 +205,63 @@ io::Json build_report(const ReportInputs& in) {
   return out;
 }
 
-std::string report_markdown(const io::Json& report) {
-  std::ostringstream s;
+ReportText report_text(const io::Json& report) {
+  ReportText t;
   const io::Json& a = report.at("acquisition");
-  s << "# translucent report\n\n## Acquisition\n\n";
-  s << "- mapping (homography + lens) vs the rig's truth: RMS " << num(a["homography_rms_px"], "%.4f")
-    << " px, max " << num(a["homography_max_px"], "%.4f") << " px (fit residual RMS "
-    << num(a["homography_fit_rms_px"], "%.4f") << " px)\n";
+  t.acquisition.push_back("mapping (homography + lens) vs the rig's truth: RMS " + num(a["homography_rms_px"], "%.4f") +
+                          " px, max " + num(a["homography_max_px"], "%.4f") + " px (fit residual RMS " +
+                          num(a["homography_fit_rms_px"], "%.4f") + " px)");
   const io::Json& cm = a.at("camera_model");
   if (cm["distortion"].is_object()) {
     const io::Json& d = cm["distortion"];
-    s << "- lens distortion (estimated): k1 " << num(d["k1"], "%.4f") << ", k2 " << num(d["k2"], "%.4f")
-      << ", p1 " << num(d["p1"], "%.5f") << ", p2 " << num(d["p2"], "%.5f") << "\n";
+    t.acquisition.push_back("lens distortion (estimated): k1 " + num(d["k1"], "%.4f") + ", k2 " + num(d["k2"], "%.4f") +
+                            ", p1 " + num(d["p1"], "%.5f") + ", p2 " + num(d["p2"], "%.5f"));
   }
   if (cm["psf"].is_object()) {
     const io::Json& p = cm["psf"];
-    s << "- system blur (estimated): core sigma " << num(p["sigma_px"], "%.3f") << " px (growth "
-      << num(p["growth"], "%.2f") << "), halo " << num(p["halo_weight"], "%.3f") << " at "
-      << num(p["halo_sigma_px"], "%.2f") << " px, projector defocus " << num(cm["defocus_px"], "%.3f")
-      << " px; RMS width " << num(cm["psf_width_centre_px"], "%.3f") << " px centre, "
-      << num(cm["psf_width_corner_px"], "%.3f") << " px corners; fit residual "
-      << num(cm["psf_fit_residual"], "%.4f") << " (noise " << num(cm["psf_noise_floor"], "%.4f") << ")\n";
-    s << "- system blur width vs the rig's truth: " << num(cm["psf_width_error_centre"], "%+.3f")
-      << " (centre), " << num(cm["psf_width_error_corner"], "%+.3f") << " (corners), relative\n";
+    t.acquisition.push_back("system blur (estimated): core sigma " + num(p["sigma_px"], "%.3f") + " px (growth " +
+                            num(p["growth"], "%.2f") + "), halo " + num(p["halo_weight"], "%.3f") + " at " +
+                            num(p["halo_sigma_px"], "%.2f") + " px, projector defocus " +
+                            num(cm["defocus_px"], "%.3f") + " px; RMS width " + num(cm["psf_width_centre_px"], "%.3f") +
+                            " px centre, " + num(cm["psf_width_corner_px"], "%.3f") + " px corners; fit residual " +
+                            num(cm["psf_fit_residual"], "%.4f") + " (noise " + num(cm["psf_noise_floor"], "%.4f") + ")");
+    t.acquisition.push_back("system blur width vs the rig's truth: " + num(cm["psf_width_error_centre"], "%+.3f") +
+                            " (centre), " + num(cm["psf_width_error_corner"], "%+.3f") + " (corners), relative");
   }
   const io::Json& r = a["responses_vs_truth"];
-  s << "- measured responses vs ground truth, per-response relative error: ";
+  std::string line = "measured responses vs ground truth, per-response relative error: ";
   if (r.is_null())
-    s << "n/a (no ground truth)\n";
+    line += "n/a (no ground truth)";
   else
-    s << "median " << num(r["median"], "%.4f") << ", p95 " << num(r["p95"], "%.4f") << ", mean "
-      << num(r["mean"], "%.4f") << " over " << r["points"].get<long long>() << " points\n";
-  s << "\n## Factorisations\n\n"
-    << "| name | terms | clusters | grid | K | factored / original | ratio | rel. error vs measured "
-       "min / avg / max | squared avg | vs truth min / avg / max | RMSE | negative | relight mean | seconds |\n"
-    << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
-  for (const auto& m : report.at("methods")) {
-    const auto triple = [](const io::Json& e) {
-      return e.is_null() ? std::string("n/a")
-                         : num(e["min"], "%.4f") + " / " + num(e["avg"], "%.4f") + " / " +
-                               num(e["max"], "%.4f");
-    };
-    s << "| " << m["name"].get<std::string>() << " | "
-      << (m["terms"].is_null() ? "" : m["terms"].dump()) << " | "
-      << (m["clusters"].is_null() ? "" : m["clusters"].dump()) << " | " << m["resolution"][0].dump() << "x"
-      << m["resolution"][1].dump() << " | " << m["kernel_size"].dump() << " | "
-      << m["factored_bytes"].dump() << " / " << m["original_bytes"].dump() << " B | "
-      << m["ratio_text"].get<std::string>() << " | " << triple(m["rel_error"]) << " | "
-      << (m["rel_error_squared"].is_null() ? std::string("n/a") : num(m["rel_error_squared"]["avg"], "%.5f"))
-      << " | " << triple(m["rel_error_vs_truth"]) << " | " << num(m["rmse"], "%.6f") << " | "
-      << (m["negative"].is_null() ? std::string("n/a") : num(m["negative"]["fraction"], "%.4f")) << " | "
-      << (m["relight"].is_null() ? std::string("n/a") : num(m["relight"]["mean"], "%.4f")) << " | "
-      << num(m["seconds"], "%.1f") << " |\n";
-  }
+    line += "median " + num(r["median"], "%.4f") + ", p95 " + num(r["p95"], "%.4f") + ", mean " +
+            num(r["mean"], "%.4f") + " over " + std::to_string(r["points"].get<long long>()) + " points";
+  t.acquisition.push_back(line);
+
+  t.methods.header = {"name", "terms", "clusters", "grid", "K", "factored / original", "ratio",
+                      "rel. error vs measured min / avg / max", "squared avg", "vs truth min / avg / max",
+                      "RMSE", "negative", "relight mean", "seconds"};
+  const auto triple = [](const io::Json& e) {
+    return e.is_null() ? std::string("n/a")
+                       : num(e["min"], "%.4f") + " / " + num(e["avg"], "%.4f") + " / " + num(e["max"], "%.4f");
+  };
+  for (const auto& m : report.at("methods"))
+    t.methods.rows.push_back(
+        {m["name"].get<std::string>(), m["terms"].is_null() ? "" : m["terms"].dump(),
+         m["clusters"].is_null() ? "" : m["clusters"].dump(),
+         m["resolution"][0].dump() + "x" + m["resolution"][1].dump(), m["kernel_size"].dump(),
+         m["factored_bytes"].dump() + " / " + m["original_bytes"].dump() + " B", m["ratio_text"].get<std::string>(),
+         triple(m["rel_error"]),
+         m["rel_error_squared"].is_null() ? std::string("n/a") : num(m["rel_error_squared"]["avg"], "%.5f"),
+         triple(m["rel_error_vs_truth"]), num(m["rmse"], "%.6f"),
+         m["negative"].is_null() ? std::string("n/a") : num(m["negative"]["fraction"], "%.4f"),
+         m["relight"].is_null() ? std::string("n/a") : num(m["relight"]["mean"], "%.4f"), num(m["seconds"], "%.1f")});
   for (const auto& m : report.at("methods")) {
     const io::Json& g = m["search"];
     if (g.is_null() || g["transform_id"] == 0) continue;
-    s << "\n" << m["name"].get<std::string>() << ": the search of transform ID" << g["transform_id"].dump() << " ("
-      << g["generations"].dump() << " generations, " << num(g["search_seconds"], "%.1f")
-      << " s) lowered the RMSE by " << num(100 * g["gain_over_id0"].get<double>(), "%.3g")
-      << "% against ID0's (no transformation: " << num(g["id0_rmse"], "%.6g") << ")\n";
+    t.searches.push_back(m["name"].get<std::string>() + ": the search of transform ID" + g["transform_id"].dump() +
+                         " (" + g["generations"].dump() + " generations, " + num(g["search_seconds"], "%.1f") +
+                         " s) lowered the RMSE by " + num(100 * g["gain_over_id0"].get<double>(), "%.3g") +
+                         "% against ID0's (no transformation: " + num(g["id0_rmse"], "%.6g") + ")");
   }
   // Relighting: each model's sample against the measured one's under the same projection.
   std::vector<std::string> projections;
@@ -273,24 +270,57 @@ std::string report_markdown(const io::Json& report) {
       for (const auto& p : m["relight"]["projections"])
         if (std::find(projections.begin(), projections.end(), p["name"].get<std::string>()) == projections.end())
           projections.push_back(p["name"].get<std::string>());
+  t.relight_caption =
+      "Relative L2 error of each model's rendering against the measured responses' rendering under the same "
+      "projection (sss-eval)";
   if (!projections.empty()) {
-    s << "\n## Relighting\n\nRelative L2 error of each model's rendering against the measured "
-         "responses' rendering under the same projection (sss-eval):\n\n| name |";
-    for (const auto& p : projections) s << " " << p << " |";
-    s << " mean |\n|---|";
-    for (std::size_t i = 0; i <= projections.size(); ++i) s << "---|";
-    s << "\n";
+    t.relight.header = {"name"};
+    t.relight.header.insert(t.relight.header.end(), projections.begin(), projections.end());
+    t.relight.header.push_back("mean");
     for (const auto& m : report.at("methods")) {
       if (m["relight"].is_null()) continue;
-      s << "| " << m["name"].get<std::string>() << " |";
+      std::vector<std::string> row{m["name"].get<std::string>()};
       for (const auto& name : projections) {
         std::string cell = "n/a";
         for (const auto& p : m["relight"]["projections"])
           if (p["name"] == name) cell = num(p["relative_error"], "%.4f");
-        s << " " << cell << " |";
+        row.push_back(cell);
       }
-      s << " " << num(m["relight"]["mean"], "%.4f") << " |\n";
+      row.push_back(num(m["relight"]["mean"], "%.4f"));
+      t.relight.rows.push_back(std::move(row));
     }
+  }
+  return t;
+}
+
+namespace {
+
+void markdown_table(std::ostringstream& s, const TextTable& t) {
+  s << "|";
+  for (const auto& h : t.header) s << " " << h << " |";
+  s << "\n|";
+  for (std::size_t i = 0; i < t.header.size(); ++i) s << "---|";
+  s << "\n";
+  for (const auto& row : t.rows) {
+    s << "|";
+    for (const auto& c : row) s << " " << c << " |";
+    s << "\n";
+  }
+}
+
+}  // namespace
+
+std::string report_markdown(const io::Json& report) {
+  const ReportText t = report_text(report);
+  std::ostringstream s;
+  s << "# translucent report\n\n## Acquisition\n\n";
+  for (const auto& line : t.acquisition) s << "- " << line << "\n";
+  s << "\n## Factorisations\n\n";
+  markdown_table(s, t.methods);
+  for (const auto& line : t.searches) s << "\n" << line << "\n";
+  if (!t.relight.rows.empty()) {
+    s << "\n## Relighting\n\n" << t.relight_caption << ":\n\n";
+    markdown_table(s, t.relight);
   }
   return s.str();
 }

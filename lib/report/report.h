@@ -45,6 +45,22 @@ struct ReportInputs {
 // different model file (hash mismatch), or evaluations of differing grids.
 io::Json build_report(const ReportInputs& in);
 
+// The report's figures as text, what report.md and report.html both show under the same
+// names: the acquisition's lines, the methods table, svd-ga's search notes, the relighting
+// table (no rows when no method was relit).
+struct TextTable {
+  std::vector<std::string> header;
+  std::vector<std::vector<std::string>> rows;
+};
+struct ReportText {
+  std::vector<std::string> acquisition;
+  TextTable methods;
+  std::vector<std::string> searches;
+  std::string relight_caption;
+  TextTable relight;
+};
+ReportText report_text(const io::Json& report);
+
 // A Markdown page of the same figures (acquisition list, methods table).
 std::string report_markdown(const io::Json& report);
 

@@ -65,6 +65,14 @@ mtimes() {
   at_most "$(method knmf .rel_error.avg)" "$(method nmf .rel_error.avg)"
   at_most "$(method knmf .relight.mean)" "$(method nmf .relight.mean)"
   [[ -s out/report.md ]] || false
+  # report.html, looked at in a real browser (headless Chromium): every picture loads, no
+  # console error, not blank; the screenshot is kept (build/test-artefacts/demo-report.png).
+  artefacts=${TL_ARTEFACTS:-$TL_BIN/../test-artefacts}
+  mkdir -p "$artefacts"
+  run /usr/bin/python3 "$TL_SOURCE_DIR/tests/browser_check.py" out/report.html \
+    --screenshot "$artefacts/demo-report.png" --min-images 40
+  assert_success
+  echo "$output" >&3
 
   run recipe -q
   assert_success

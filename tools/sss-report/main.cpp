@@ -8,6 +8,7 @@
 #include "cli/tool.h"
 #include "io/atomic.h"
 #include "io/manifest.h"
+#include "report/html.h"
 #include "report/report.h"
 #include "util/error.h"
 
@@ -23,6 +24,9 @@ const char* kExamples =
     "      --method svd-ga model-svdga.h5 eval/svdga.exr eval/svdga-truth.exr \\\n"
     "      -o report.json --markdown report.md\n"
     "      a virtual-rig run: every figure, against the measurement and against ground truth\n"
+    "  sss-report --method nmf model-nmf.h5 eval/nmf.exr --clusters clusters.h5 \\\n"
+    "      --responses responses.h5 --white rgb/white.exr -o report.json --html report.html\n"
+    "      also the page with the pictures: report.html, its PNGs in report/\n"
     "  sss-report --method nmf model-nmf.h5 eval/nmf.exr -o report.json\n"
     "      a real capture: no truth, so the *_vs_truth fields are null\n";
 
@@ -51,6 +55,15 @@ int main(int argc, char** argv) {
       ->expected(3, 4)
       ->type_name("NAME MODEL EVAL [EVAL_TRUTH]");
   tool.option("--markdown", markdown, "Also write the report as Markdown to this file");
+  fs::path html;
+  reports::HtmlInputs pictures;
+  tool.option("--html", html,
+              "Also write the report as a page with its pictures: FILE.html, the PNGs in the folder FILE/ "
+              "beside it (relit pairs, error maps, albedo, factors, plots)");
+  tool.option("--white", pictures.white, "For --html: the white capture (demosaiced EXR) to show");
+  tool.option("--clusters", pictures.clusters,
+              "For --html: clusters.h5, for the label map and the kernels' fall-off");
+  tool.option("--responses", pictures.responses, "For --html: the measured responses.h5, for the measured albedo");
 
   return tool.run(argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
@@ -71,21 +84,40 @@ int main(int argc, char** argv) {
       inputs.push_back(m.evaluation);
       if (!m.evaluation_truth.empty()) inputs.push_back(m.evaluation_truth);
     }
+    if (html.empty() && !(pictures.white.empty() && pictures.clusters.empty() && pictures.responses.empty()))
+      throw UsageError("--white, --clusters and --responses are pictures for --html", "add --html report.html");
+    if (!html.empty() && html.extension() != ".html")
+      throw UsageError("--html " + quote(html.string()) + " does not end in .html",
+                       "name the page FILE.html (its pictures go to FILE/)");
+    for (const fs::path& p : {pictures.white, pictures.clusters, pictures.responses})
+      if (!p.empty()) inputs.push_back(p);
     for (const auto& p : inputs)
       if (!fs::exists(p)) throw Error(quote(p.string()) + " does not exist", "run the step that writes it first");
     const fs::path out = tool.standard().output;
     io::check_output(out, tool.standard().overwrite);
     if (!markdown.empty()) io::check_output(markdown, tool.standard().overwrite, {out});
+    if (!html.empty()) {
+      io::check_output(html, tool.standard().overwrite, {out});
+      if (!markdown.empty()) io::check_not_input(html, {markdown});
+      const fs::path folder = reports::html_folder(html);
+      if (fs::exists(folder) && !tool.standard().overwrite)
+        throw UsageError(quote(folder.string()) + " exists", "pass --overwrite to replace it");
+    }
     for (const auto& p : inputs) {
       io::check_not_input(out, {p});
       if (!markdown.empty()) io::check_not_input(markdown, {p});
+      if (!html.empty()) io::check_not_input(html, {p});
     }
 
     const io::Json body = reports::build_report(in);
+    // The page first: it reads the most (models, pictures), so a bad input stops it before
+    // anything is written.
+    if (!html.empty()) reports::write_html(html, body, in, pictures, tool.progress());
     if (!markdown.empty()) io::write_file_atomic(markdown, reports::report_markdown(body));
     io::Manifest m = tool.manifest("report/1");
     for (const auto& p : inputs) m.add_input(p);
     if (!markdown.empty()) m.add_output(markdown);
+    if (!html.empty()) m.add_output(html);
     for (auto& [k, v] : body.items()) m[k] = v;
     m.stats() = {{"methods", body["methods"].size()}};
     m.timing()["seconds"] =
