@@ -91,6 +91,37 @@ foreach(dir ${TL_TOOL_DIRS})
   endif()
 endforeach()
 
+# Man pages: docs/tools/<tool>.md (NAME, SYNOPSIS, DESCRIPTION, ...) through pandoc into
+# build/man/man1/<tool>.1, the Markdown staying the one source of both.
+find_program(PANDOC pandoc REQUIRED)
+file(GLOB TL_TOOL_DOCS CONFIGURE_DEPENDS ${CMAKE_SOURCE_DIR}/docs/tools/*.md)
+foreach(doc ${TL_TOOL_DOCS})
+  get_filename_component(page ${doc} NAME_WE)
+  set(man ${CMAKE_BINARY_DIR}/man/man1/${page}.1)
+  add_custom_command(OUTPUT ${man}
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${CMAKE_BINARY_DIR}/man/man1
+    COMMAND ${PANDOC} --standalone --from markdown --to man --shift-heading-level-by=-1
+            --metadata section=1 --metadata "header=translucent manual"
+            --metadata "footer=translucent ${PROJECT_VERSION}" ${doc} -o ${man}
+    DEPENDS ${doc} VERBATIM COMMENT "man page ${page}.1")
+  list(APPEND TL_MAN_PAGES ${man})
+endforeach()
+add_custom_target(man ALL DEPENDS ${TL_MAN_PAGES})
+
+# make install PREFIX=...: the tools into bin/, the recipes, examples (materials, rigs,
+# projections) and schemas into share/translucent/, the man pages into share/man/man1, the
+# docs into share/doc/translucent. The installed recipes take their tools from the prefix:
+# pipelines/install.mk (written at install time) sets BIN, which common.mk reads.
+include(GNUInstallDirs)
+install(TARGETS ${TL_TOOLS} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(DIRECTORY pipelines schemas examples DESTINATION ${CMAKE_INSTALL_DATADIR}/translucent)
+install(FILES ${TL_MAN_PAGES} DESTINATION ${CMAKE_INSTALL_MANDIR}/man1)
+install(DIRECTORY docs/ DESTINATION ${CMAKE_INSTALL_DOCDIR} PATTERN "tools" EXCLUDE)
+install(CODE "
+  set(bin \"\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_BINDIR}\")
+  file(WRITE \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/${CMAKE_INSTALL_DATADIR}/translucent/pipelines/install.mk\"
+       \"# Written by make install: the installed recipes run the installed tools.\\nBIN ?= \${bin}\\n\")")
+
 enable_testing()
 
 # Unit tests: every lib/**/*_test.cpp in one GoogleTest binary, each test its own CTest entry.

@@ -11,7 +11,7 @@ JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 DEMO_OUT ?= out/demo
 
-.PHONY: all deps build test test-asan test-sanitized fuzz bench results performance demo format clean
+.PHONY: all deps build install test test-asan test-sanitized fuzz bench results performance demo format clean
 
 all: build
 
@@ -24,6 +24,12 @@ build:
 	@scripts/install-deps.sh --check 2>/dev/null || scripts/install-deps.sh
 	@[[ -f $(BUILD)/CMakeCache.txt ]] || cmake -S . -B $(BUILD) $(CMAKE_FLAGS)
 	MAKEFLAGS= cmake --build $(BUILD) -j$(JOBS)
+
+# The tools, recipes, schemas, examples and man pages under PREFIX (bin/, share/translucent/,
+# share/man/man1/; DESTDIR for staging). The installed recipes run the installed tools.
+PREFIX ?= /usr/local
+install: build
+	cmake --install $(BUILD) --prefix $(abspath $(PREFIX))
 
 # Unit tests (GoogleTest) and CLI tests (bats), all through CTest.
 CTEST_ARGS ?=

@@ -10,6 +10,8 @@ SHELL := bash
 MAKEFLAGS += --warn-undefined-variables --no-builtin-rules
 
 TL_ROOT := $(abspath $(dir $(lastword $(MAKEFILE_LIST)))..)
+# Installed (make install), the recipes find the tools beside them; in a checkout, in build/.
+-include $(TL_ROOT)/pipelines/install.mk
 BIN ?= $(TL_ROOT)/build/bin
 OUT ?= out/acquisition
 ifneq ($(words $(OUT)),1)
