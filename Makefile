@@ -83,8 +83,9 @@ performance: build
 
 # The main job: the marble example end to end on the virtual rig (examples/marble/Makefile:
 # ground truth, calibration and acquisition captures, HDR, demosaic, homography, responses,
-# cluster, nmf, svd-ga, textures, relighting, evaluation), ending with report.md and
-# report.json in $(DEMO_OUT). A re-run redoes only what changed. One run per DEMO_OUT at a
+# cluster, nmf, svd-ga, textures, relighting, evaluation), ending with report.md,
+# report.json and report.html (its pictures in report/) in $(DEMO_OUT). A re-run redoes only
+# what changed. One run per DEMO_OUT at a
 # time: the run holds $(DEMO_OUT)/.lock (flock), and a second one on the same folder refuses
 # at once, before building anything. make cannot name files with spaces: such a DEMO_OUT is
 # refused too.
@@ -101,7 +102,7 @@ demo-locked: build
 	$(MAKE) --no-print-directory -f examples/marble/Makefile OUT=$(abspath $(DEMO_OUT)) \
 	  BIN=$(abspath $(BUILD))/bin PROGRESS=--progress -j$(JOBS)
 	@cat $(DEMO_OUT)/report.md
-	@echo "demo: everything is in $(DEMO_OUT); the report is $(DEMO_OUT)/report.json"
+	@echo "demo: everything is in $(DEMO_OUT); the report is $(DEMO_OUT)/report.json, the page to look at $(DEMO_OUT)/report.html"
 
 format:
 	clang-format -i $$(git ls-files '*.h' '*.cpp')

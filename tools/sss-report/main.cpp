@@ -36,7 +36,7 @@ int main(int argc, char** argv) {
   cli::Tool tool("sss-report",
                  "Gather the figures of an acquisition and its factorisations (homography error, "
                  "responses vs truth, per model: size, ratio, relative errors, RMSE, seconds) "
-                 "into report.json (report/1) and a Markdown page.",
+                 "into report.json (report/1), a Markdown page and an HTML page with the pictures.",
                  kExamples);
   reports::ReportInputs in;
   fs::path markdown;
