@@ -88,17 +88,29 @@ class Pictures {
   std::vector<std::string> names_;
 };
 
-// A float image shown for what it is: values >= 0 on `white` (sRGB, as relight's previews);
-// signed ones (svd-ga's factors) as 0.5 + 0.5 v / max|v| per channel, grey being 0.
-cv::Mat picture(const exr::Image& image, double white, bool* is_signed = nullptr) {
-  const bool neg = std::any_of(image.pixels.begin(), image.pixels.end(), [](float v) { return v < 0; });
-  if (is_signed) *is_signed = neg;
-  if (!neg) return render::preview_image(image, white);
-  double peak = 0;
-  for (float v : image.pixels) peak = std::max(peak, double(std::abs(v)));
-  exr::Image s = image;
-  for (float& v : s.pixels) v = float(0.5 + 0.5 * v / (peak > 0 ? peak : 1));
-  return render::preview_image(s, 1.0);
+// A factor texture as its three channels side by side, in grey, each on its own scale (the
+// channels are fitted apart: term t of R has nothing to do with term t of G). Values >= 0 on
+// their 99.5th percentile (sRGB); signed ones (svd-ga's) as 0.5 + 0.5 v / max|v|, grey is 0.
+cv::Mat channel_strip(const exr::Image& image, bool* is_signed) {
+  cv::Mat strip(image.height, 3 * image.width + 2, CV_8UC1, cv::Scalar(255));
+  *is_signed = false;
+  for (int c = 0; c < image.channels; ++c) {
+    exr::Image ch(image.width, image.height, 1);
+    for (std::size_t i = 0; i < ch.pixels.size(); ++i) ch.pixels[i] = image.pixels[i * image.channels + c];
+    double peak = 0;
+    bool neg = false;
+    for (float v : ch.pixels) peak = std::max(peak, double(std::abs(v))), neg = neg || v < 0;
+    cv::Mat m;
+    if (neg) {
+      *is_signed = true;
+      for (float& v : ch.pixels) v = float(0.5 + 0.5 * v / (peak > 0 ? peak : 1));
+      m = render::preview_image(ch, 1.0);
+    } else {
+      m = render::preview_image(ch, render::preview_white(ch));
+    }
+    m.copyTo(strip(cv::Rect(c * (image.width + 1), 0, image.width, image.height)));
+  }
+  return strip;
 }
 
 // The value of `values` at fraction q of their sorted order (0 when there is none).
@@ -174,7 +186,7 @@ struct Figure {
 };
 
 std::string figure(const Figure& f) {
-  return "<figure><img src=\"" + esc(f.src) + "\" width=\"" + std::to_string(f.width) + "\" alt=\"" +
+  return "<figure style=\"width:" + std::to_string(f.width) + "px\"><img src=\"" + esc(f.src) + "\" width=\"" + std::to_string(f.width) + "\" alt=\"" +
          esc(f.caption) + "\"" + (f.pixelated ? " class=\"px\"" : "") + "><figcaption>" + esc(f.caption) +
          "</figcaption></figure>";
 }
@@ -237,10 +249,12 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
   for (const auto& line : text.acquisition) s << "<li>" << esc(line) << "</li>";
   s << "</ul>\n<div class=\"figs\">";
   if (!extra.white.empty()) {
+    // The sample fills most of the white capture: its 99.99th percentile is white, so that
+    // the sample's own variation shows.
     const exr::Image white = exr::read(extra.white);
-    s << figure({pics.png("white.png", render::preview_image(white, render::preview_white(white))),
+    s << figure({pics.png("white.png", render::preview_image(white, std::max(quantile(white.pixels, 0.9999), 1e-30))),
                  "the white capture (camera view, " + std::to_string(white.width) + " x " +
-                     std::to_string(white.height) + " px; its 99.5th percentile shown white)",
+                     std::to_string(white.height) + " px; its 99.99th percentile shown white)",
                  std::min(384, white.width * std::max(1, 384 / std::max(1, white.width))), false});
   }
   double albedo_white = 0;
@@ -260,7 +274,7 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
     for (int c = 0; c < clusters->count; ++c)
       legend += "<span class=\"swatch\" style=\"background:" + css_colour(palette(std::size_t(c))) +
                 "\"></span>cluster " + std::to_string(c) + " ";
-    s << "<figure><img src=\"" << esc(pics.png("labels.png", label_picture(*clusters, measured_albedo)))
+    s << "<figure style=\"width:192px\"><img src=\"" << esc(pics.png("labels.png", label_picture(*clusters, measured_albedo)))
       << "\" width=\"192\" class=\"px\" alt=\"cluster label map\"><figcaption>cluster label map ("
       << clusters->count << (clusters->count == 1 ? " cluster" : " clusters")
       << ") over the measured albedo; black: not measured<br>" << legend << "</figcaption></figure>";
@@ -280,10 +294,10 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
       const io::Json& m = methods[i];
       const double ratio = m["factored_bytes"].get<double>() / m["original_bytes"].get<double>();
       p.series.push_back({m["name"].get<std::string>(), {ratio}, {m["rel_error"]["avg"].get<double>()}, palette(i),
-                          false, true, false, true});
+                          false, true, false});
       if (!m["rel_error_vs_truth"].is_null()) {
         p.series.push_back({"", {ratio}, {m["rel_error_vs_truth"]["avg"].get<double>()}, palette(i), false, true,
-                            true, false});
+                            true});
         truth = true;
       }
     }
@@ -308,7 +322,8 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
     }
     if (!c.series.empty())
       s << figure({pics.png("convergence.png", plot::render(c)),
-                   "the weighted error after each iteration (knmf's history starts with its nmf start)", 540, false});
+                   "the weighted error after each iteration; knmf's curve is its nmf start, then its own error, "
+                   "weighted otherwise: the step at the switch is not a gain", 540, false});
     if (clusters) {
       plot::Plot f{"radial fall-off of the cluster kernels", {"distance |xo - xi| (grid texels)", false},
                    {"kernel g_c (mean over the ring)", true}, {}};
@@ -323,7 +338,8 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
           f.series.push_back(std::move(series));
         }
       s << figure({pics.png("falloff.png", plot::render(f)),
-                   "each cluster's kernel g_c by distance from the lit point, per channel (shade: cluster)", 540,
+                   "each cluster's kernel g_c by distance from the lit point, per channel (shade: cluster); a flat "
+                   "tail is the kernel's floor (eps of its peak)", 540,
                    false});
     }
     s << "</div>\n";
@@ -359,7 +375,7 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
               ? std::string()
               : ", " + fmt("%.4f", m["rel_error_vs_truth"]["avg"].get<double>()) + " against ground truth")
       << ".</p>\n<div class=\"figs\">";
-    s << "<figure><img src=\"" << esc(pics.png(id + "-error.png", viridis(maps[i], top)))
+    s << "<figure style=\"width:192px\"><img src=\"" << esc(pics.png(id + "-error.png", viridis(maps[i], top)))
       << "\" width=\"192\" class=\"px\" alt=\"" << esc(mi.name) << " error map\">"
       << "<figcaption>relative error of each point's response (sss-eval)<br><img src=\"" << html.stem().string()
       << "/scale.png\" width=\"192\" height=\"12\" alt=\"scale\"><span class=\"bar\"><span>0</span><span>"
@@ -414,14 +430,15 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
         if (t.role != "F" && t.role != "H" && t.role != "V" && t.role != "f" && t.role != "v") continue;
         if (shown[t.role]++ >= 4) continue;
         bool is_signed = false;
-        const cv::Mat pic = picture(t.image, render::preview_white(t.image), &is_signed);
+        const cv::Mat pic = channel_strip(t.image, &is_signed);
         any_signed = any_signed || is_signed;
         const std::string base = fs::path(t.file).stem().string();
-        figs += figure({pics.png(id + "-" + base + ".png", pic), t.role + " term " + std::to_string(t.index), 120});
+        figs += figure({pics.png(id + "-" + base + ".png", pic), t.role + "_" + std::to_string(t.index) + ": R | G | B",
+                        t.image.width > 2 * t.image.height ? 480 : 240});
       }
       if (!figs.empty())
         s << "<h3>" << esc(mi.name) << " factors</h3>\n<p class=\"note\">The first terms (at most four of each), "
-          << "each on its own scale" << (any_signed ? "; signed ones with grey at 0" : "")
+          << "each channel apart, on its own scale" << (any_signed ? "; signed ones with grey at 0" : "")
           << ". F, f: over the lit points; H: over the exit points; V, v: kernels over the offset xo - xi.</p>\n"
           << "<div class=\"figs\">" << figs << "</div>\n";
     } catch (const Error& e) {

@@ -43,11 +43,31 @@ void text(cv::Mat& img, const std::string& s, cv::Point at, double scale, const 
 
 }  // namespace
 
+namespace {
+
+// On a short log axis, the 1-2-5 values of each decade; otherwise the decades alone.
+std::vector<double> log_steps(double lo, double hi) {
+  const int e0 = static_cast<int>(std::floor(std::log10(lo) + 1e-9));
+  const int e1 = static_cast<int>(std::ceil(std::log10(hi) - 1e-9));
+  const bool fine = e1 - e0 <= 2;
+  std::vector<double> v;
+  for (int e = e0; e <= std::max(e1, e0 + 1); ++e)
+    for (double m : fine ? std::vector<double>{1, 2, 5} : std::vector<double>{1}) v.push_back(m * std::pow(10.0, e));
+  return v;
+}
+
+}  // namespace
+
 std::pair<double, double> axis_range(double lo, double hi, bool log) {
   if (log) {
-    double a = std::floor(std::log10(lo) + 1e-9), b = std::ceil(std::log10(hi) - 1e-9);
-    if (b <= a) b = a + 1;
-    return {std::pow(10.0, a), std::pow(10.0, b)};
+    const auto steps = log_steps(lo, hi);
+    double a = steps.front(), b = steps.back();
+    for (double v : steps)
+      if (v <= lo * (1 + 1e-9)) a = v;
+    for (auto it = steps.rbegin(); it != steps.rend(); ++it)
+      if (*it >= hi * (1 - 1e-9)) b = *it;
+    if (b <= a) b = *std::upper_bound(steps.begin(), steps.end(), a);
+    return {a, b};
   }
   if (hi <= lo) {
     const double m = lo == 0 ? 1 : std::abs(lo) * 0.1;
@@ -62,6 +82,12 @@ std::vector<double> ticks(double lo, double hi, bool log) {
   const auto [a, b] = axis_range(lo, hi, log);
   std::vector<double> t;
   if (log) {
+    const auto steps = log_steps(lo, hi);
+    if (steps.size() > 1 && steps[1] / steps[0] < 9) {  // 1-2-5
+      for (double v : steps)
+        if (v >= a * (1 - 1e-9) && v <= b * (1 + 1e-9)) t.push_back(v);
+      return t;
+    }
     const int e0 = static_cast<int>(std::lround(std::log10(a)));
     const int e1 = static_cast<int>(std::lround(std::log10(b)));
     // At most about eight labelled decades: every second, third... beyond that.
@@ -77,11 +103,12 @@ std::vector<double> ticks(double lo, double hi, bool log) {
 std::string tick_text(double v, bool log) {
   char buf[32];
   if (log) {
-    const int e = static_cast<int>(std::lround(std::log10(v)));
+    const int e = static_cast<int>(std::floor(std::log10(v) + 1e-9));
+    const int m = static_cast<int>(std::lround(v / std::pow(10.0, e)));
     if (e >= 0 && e <= 3)
       std::snprintf(buf, sizeof buf, "%.0f", v);
     else
-      std::snprintf(buf, sizeof buf, "1e%d", e);
+      std::snprintf(buf, sizeof buf, "%de%d", m, e);
   } else {
     std::snprintf(buf, sizeof buf, "%g", v);
   }
@@ -154,14 +181,12 @@ cv::Mat render(const Plot& p, int width, int height) {
     if (s.line && pts.size() > 1) cv::polylines(inside, pts, false, s.colour, 2, cv::LINE_AA);
     if (s.markers)
       for (const auto& q : pts) cv::circle(inside, q, 5, s.colour, s.hollow ? 2 : cv::FILLED, cv::LINE_AA);
-    if (s.annotate)
-      for (const auto& q : pts) text(img, s.label, q - shift + cv::Point(9, -8), 0.42, s.colour);
   }
 
   // Legend, top right inside the area.
   std::vector<const Series*> listed;
   for (const auto& s : p.series)
-    if (!s.label.empty() && !s.annotate) listed.push_back(&s);
+    if (!s.label.empty()) listed.push_back(&s);
   if (!listed.empty()) {
     int w = 0;
     for (const auto* s : listed) {

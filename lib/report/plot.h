@@ -22,7 +22,6 @@ struct Series {
   bool line = true;                // join the points
   bool markers = false;            // a disc at each point
   bool hollow = false;             // markers as rings
-  bool annotate = false;           // write the label beside each point
 };
 
 struct Axis {
@@ -36,8 +35,9 @@ struct Plot {
   std::vector<Series> series;
 };
 
-// Tick values covering [lo, hi]: 1-2-5 steps (about 5 ticks) on a linear axis, powers of ten
-// on a log axis (lo, hi > 0). The range is widened to the outer ticks (axis_range).
+// Tick values covering [lo, hi]: 1-2-5 steps (about 5 ticks) on a linear axis; on a log axis
+// (lo, hi > 0) powers of ten, and 1, 2, 5 times them when the range spans two decades or
+// less. The range is widened to the outer ticks (axis_range).
 std::vector<double> ticks(double lo, double hi, bool log);
 // [lo, hi] of the plotted points, widened to whole ticks; a single value gets a margin.
 std::pair<double, double> axis_range(double lo, double hi, bool log);
@@ -46,7 +46,7 @@ std::pair<double, double> axis_range(double lo, double hi, bool log);
 // a point that can be drawn ("nothing to plot").
 cv::Mat render(const Plot& p, int width = 640, int height = 400);
 
-// Text of a tick value: "0.2", "1e-03", "100".
+// Text of a tick value: "0.2", "1e-3", "2e-3", "100".
 std::string tick_text(double v, bool log);
 
 }  // namespace tl::plot

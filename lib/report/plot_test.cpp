@@ -19,14 +19,27 @@ TEST(PlotTicks, LinearStepsOfOneTwoOrFive) {
 }
 
 TEST(PlotTicks, LogAxisHasWholeDecades) {
-  EXPECT_EQ(ticks(0.003, 0.4, true), (std::vector<double>{1e-3, 1e-2, 1e-1, 1}));
-  const auto [lo, hi] = axis_range(0.01, 0.01, true);  // one value: a decade around it
+  const std::vector<double> want{1e-3, 1e-2, 1e-1, 1};
+  const auto got = ticks(0.003, 0.4, true);
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t i = 0; i < want.size(); ++i) EXPECT_NEAR(got[i], want[i], want[i] * 1e-12);
+  const auto [lo, hi] = axis_range(0.01, 0.01, true);  // one value: up to the next 1-2-5 step
   EXPECT_DOUBLE_EQ(lo, 0.01);
-  EXPECT_DOUBLE_EQ(hi, 0.1);
+  EXPECT_DOUBLE_EQ(hi, 0.02);
   // Many decades: labelled every few, still covering the range.
   const auto wide = ticks(1e-12, 1, true);
   EXPECT_LE(wide.size(), 9u);
   EXPECT_DOUBLE_EQ(wide.front(), 1e-12);
+}
+
+TEST(PlotTicks, AShortLogAxisHasOneTwoFiveTicks) {
+  // 0.009 .. 0.025: within two decades, so 1-2-5 steps from 5e-3 to 5e-2.
+  const std::vector<double> want{5e-3, 1e-2, 2e-2, 5e-2};
+  const auto got = ticks(0.009, 0.025, true);
+  ASSERT_EQ(got.size(), want.size());
+  for (std::size_t i = 0; i < want.size(); ++i) EXPECT_NEAR(got[i], want[i], want[i] * 1e-12);
+  EXPECT_EQ(tick_text(2e-3, true), "2e-3");
+  EXPECT_EQ(tick_text(50, true), "50");
 }
 
 TEST(PlotTicks, OneValueOnALinearAxisGetsAMargin) {
