@@ -4,11 +4,10 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
-#include <optional>
-#include <sstream>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
+#include <sstream>
 
 #include "export/textures.h"
 #include "factor/clusters.h"
@@ -27,10 +26,12 @@ namespace {
 
 // Matplotlib's "tab10" (BGR): one colour per cluster and per method, on every picture and plot.
 const std::vector<cv::Scalar> kPalette = {
-    {180, 119, 31}, {14, 127, 255}, {44, 160, 44},   {40, 39, 214},  {189, 103, 148},
+    {180, 119, 31}, {14, 127, 255},  {44, 160, 44},   {40, 39, 214},  {189, 103, 148},
     {75, 86, 140},  {194, 119, 227}, {127, 127, 127}, {34, 189, 188}, {207, 190, 23}};
 
-cv::Scalar palette(std::size_t i) { return kPalette[i % kPalette.size()]; }
+cv::Scalar palette(std::size_t i) {
+  return kPalette[i % kPalette.size()];
+}
 
 std::string css_colour(const cv::Scalar& bgr) {
   char buf[16];
@@ -41,11 +42,20 @@ std::string css_colour(const cv::Scalar& bgr) {
 std::string esc(const std::string& s) {
   std::string o;
   for (char c : s) switch (c) {
-      case '&': o += "&amp;"; break;
-      case '<': o += "&lt;"; break;
-      case '>': o += "&gt;"; break;
-      case '"': o += "&quot;"; break;
-      default: o += c;
+      case '&':
+        o += "&amp;";
+        break;
+      case '<':
+        o += "&lt;";
+        break;
+      case '>':
+        o += "&gt;";
+        break;
+      case '"':
+        o += "&quot;";
+        break;
+      default:
+        o += c;
     }
   return o;
 }
@@ -59,19 +69,23 @@ std::string fmt(const char* format, double v) {
 // A method's name as a file name: letters, digits, '-' and '_' kept, the rest '_'.
 std::string slug(const std::string& name) {
   std::string s;
-  for (char c : name) s += std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' ? c : '_';
+  for (char c : name)
+    s += std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_' ? c : '_';
   return s.empty() ? "model" : s;
 }
 
 // The pictures, written into the staging folder, and their names in writing order.
 class Pictures {
  public:
-  Pictures(fs::path stage, std::string prefix) : stage_(std::move(stage)), prefix_(std::move(prefix)) {}
+  Pictures(fs::path stage, std::string prefix)
+      : stage_(std::move(stage)), prefix_(std::move(prefix)) {}
   // Writes `m` (8-bit, 1 or 3 channels) as name; returns the page's link to it.
   std::string png(const std::string& name, const cv::Mat& m) {
     std::vector<unsigned char> bytes;
-    if (!cv::imencode(".png", m, bytes)) throw Error("OpenCV could not encode " + quote(name) + " as PNG");
-    io::write_file_atomic(stage_ / name, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+    if (!cv::imencode(".png", m, bytes))
+      throw Error("OpenCV could not encode " + quote(name) + " as PNG");
+    io::write_file_atomic(
+        stage_ / name, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
     names_.push_back(name);
     return prefix_ + "/" + name;
   }
@@ -96,7 +110,8 @@ cv::Mat channel_strip(const exr::Image& image, bool* is_signed) {
   *is_signed = false;
   for (int c = 0; c < image.channels; ++c) {
     exr::Image ch(image.width, image.height, 1);
-    for (std::size_t i = 0; i < ch.pixels.size(); ++i) ch.pixels[i] = image.pixels[i * image.channels + c];
+    for (std::size_t i = 0; i < ch.pixels.size(); ++i)
+      ch.pixels[i] = image.pixels[i * image.channels + c];
     double peak = 0;
     bool neg = false;
     for (float v : ch.pixels) peak = std::max(peak, double(std::abs(v))), neg = neg || v < 0;
@@ -125,8 +140,8 @@ cv::Mat viridis(const exr::Image& map, double top) {
   cv::Mat grey(map.height, map.width, CV_8UC1);
   for (int y = 0; y < map.height; ++y)
     for (int x = 0; x < map.width; ++x)
-      grey.at<std::uint8_t>(y, x) =
-          std::uint8_t(std::lround(255 * std::clamp(double(map.at(x, y)) / (top > 0 ? top : 1), 0.0, 1.0)));
+      grey.at<std::uint8_t>(y, x) = std::uint8_t(
+          std::lround(255 * std::clamp(double(map.at(x, y)) / (top > 0 ? top : 1), 0.0, 1.0)));
   cv::Mat out;
   cv::applyColorMap(grey, out, cv::COLORMAP_VIRIDIS);
   return out;
@@ -149,7 +164,8 @@ cv::Mat label_picture(const factor::Clusters& c, const cv::Mat& albedo) {
       if (l < 0) continue;
       const cv::Scalar col = palette(std::size_t(l));
       const double g = grey.empty() ? 255 : grey.at<std::uint8_t>(y, x);
-      for (int k = 0; k < 3; ++k) out.at<cv::Vec3b>(y, x)[k] = cv::saturate_cast<std::uint8_t>(0.55 * col[k] + 0.45 * g);
+      for (int k = 0; k < 3; ++k)
+        out.at<cv::Vec3b>(y, x)[k] = cv::saturate_cast<std::uint8_t>(0.55 * col[k] + 0.45 * g);
     }
   return out;
 }
@@ -168,11 +184,13 @@ std::vector<std::array<std::vector<double>, 3>> radial_profiles(const factor::Cl
       for (int u = 0; u < K; ++u) {
         const int r = int(std::lround(std::hypot(u - h, v - h)));
         ++n[std::size_t(r)];
-        for (int ch = 0; ch < 3; ++ch) sum[std::size_t(ch)][std::size_t(r)] += g[(std::size_t(v) * K + u) * 3 + ch];
+        for (int ch = 0; ch < 3; ++ch)
+          sum[std::size_t(ch)][std::size_t(r)] += g[(std::size_t(v) * K + u) * 3 + ch];
       }
     for (int ch = 0; ch < 3; ++ch)
       for (int r = 0; r < bins; ++r)
-        sum[std::size_t(ch)][std::size_t(r)] = n[std::size_t(r)] ? sum[std::size_t(ch)][std::size_t(r)] / n[std::size_t(r)] : NAN;
+        sum[std::size_t(ch)][std::size_t(r)] =
+            n[std::size_t(r)] ? sum[std::size_t(ch)][std::size_t(r)] / n[std::size_t(r)] : NAN;
     out[std::size_t(k)] = std::move(sum);
   }
   return out;
@@ -181,13 +199,14 @@ std::vector<std::array<std::vector<double>, 3>> radial_profiles(const factor::Cl
 struct Figure {
   std::string src;
   std::string caption;
-  int width = 192;         // CSS pixels
+  int width = 192;        // CSS pixels
   bool pixelated = true;  // grid pictures: one texel, one block
 };
 
 std::string figure(const Figure& f) {
-  return "<figure style=\"width:" + std::to_string(f.width) + "px\"><img src=\"" + esc(f.src) + "\" width=\"" + std::to_string(f.width) + "\" alt=\"" +
-         esc(f.caption) + "\"" + (f.pixelated ? " class=\"px\"" : "") + "><figcaption>" + esc(f.caption) +
+  return "<figure style=\"width:" + std::to_string(f.width) + "px\"><img src=\"" + esc(f.src) +
+         "\" width=\"" + std::to_string(f.width) + "\" alt=\"" + esc(f.caption) + "\"" +
+         (f.pixelated ? " class=\"px\"" : "") + "><figcaption>" + esc(f.caption) +
          "</figcaption></figure>";
 }
 
@@ -219,10 +238,12 @@ img.px { image-rendering: pixelated; }
 
 }  // namespace
 
-fs::path html_folder(const fs::path& html) { return html.parent_path() / html.stem(); }
+fs::path html_folder(const fs::path& html) {
+  return html.parent_path() / html.stem();
+}
 
-void write_html(const fs::path& html, const io::Json& report, const ReportInputs& in, const HtmlInputs& extra,
-                const Progress& progress) {
+void write_html(const fs::path& html, const io::Json& report, const ReportInputs& in,
+                const HtmlInputs& extra, const Progress& progress) {
   const fs::path dir = html_folder(html);
   std::vector<std::string> old;
   std::error_code ec;
@@ -238,10 +259,12 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
     tl::report(progress, double(step++) / double(steps), what);
   };
 
-  s << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>translucent report</title>"
+  s << "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>translucent "
+       "report</title>"
     << "<style>" << kStyle << "</style></head><body>\n<h1>translucent report</h1>\n"
     << "<p class=\"note\">Written by sss-report " << kVersion
-    << " from the manifests of the chain's tools; the same figures as report.md and report.json.</p>\n";
+    << " from the manifests of the chain's tools; the same figures as report.md and "
+       "report.json.</p>\n";
 
   // ---- Acquisition ----
   tick("acquisition");
@@ -252,7 +275,8 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
     // The sample fills most of the white capture: its 99.99th percentile is white, so that
     // the sample's own variation shows.
     const exr::Image white = exr::read(extra.white);
-    s << figure({pics.png("white.png", render::preview_image(white, std::max(quantile(white.pixels, 0.9999), 1e-30))),
+    s << figure({pics.png("white.png", render::preview_image(
+                                           white, std::max(quantile(white.pixels, 0.9999), 1e-30))),
                  "the white capture (camera view, " + std::to_string(white.width) + " x " +
                      std::to_string(white.height) + " px; its 99.99th percentile shown white)",
                  std::min(384, white.width * std::max(1, 384 / std::max(1, white.width))), false});
@@ -264,8 +288,8 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
     albedo_white = render::preview_white(a);
     measured_albedo = render::preview_image(a, albedo_white);
     s << figure({pics.png("albedo-measured.png", measured_albedo),
-                 "measured albedo: each point's response summed over the grid (" + std::to_string(a.width) + " x " +
-                     std::to_string(a.height) + " points)"});
+                 "measured albedo: each point's response summed over the grid (" +
+                     std::to_string(a.width) + " x " + std::to_string(a.height) + " points)"});
   }
   std::optional<factor::Clusters> clusters;
   if (!extra.clusters.empty()) {
@@ -274,10 +298,12 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
     for (int c = 0; c < clusters->count; ++c)
       legend += "<span class=\"swatch\" style=\"background:" + css_colour(palette(std::size_t(c))) +
                 "\"></span>cluster " + std::to_string(c) + " ";
-    s << "<figure style=\"width:192px\"><img src=\"" << esc(pics.png("labels.png", label_picture(*clusters, measured_albedo)))
+    s << "<figure style=\"width:192px\"><img src=\""
+      << esc(pics.png("labels.png", label_picture(*clusters, measured_albedo)))
       << "\" width=\"192\" class=\"px\" alt=\"cluster label map\"><figcaption>cluster label map ("
       << clusters->count << (clusters->count == 1 ? " cluster" : " clusters")
-      << ") over the measured albedo; black: not measured<br>" << legend << "</figcaption></figure>";
+      << ") over the measured albedo; black: not measured<br>" << legend
+      << "</figcaption></figure>";
   }
   s << "</div>\n";
 
@@ -285,29 +311,46 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
   s << "<h2>Factorisations</h2>\n" << table(text.methods) << "\n";
   for (const auto& line : text.searches) s << "<p>" << esc(line) << "</p>\n";
   if (!text.relight.rows.empty())
-    s << "<h3>Relighting</h3>\n<p>" << esc(text.relight_caption) << ":</p>\n" << table(text.relight) << "\n";
+    s << "<h3>Relighting</h3>\n<p>" << esc(text.relight_caption) << ":</p>\n"
+      << table(text.relight) << "\n";
   if (!methods.empty()) {
-    plot::Plot p{"relative error against storage", {"factored / original bytes", true},
-                 {"relative error per response (avg)", true}, {}};
+    plot::Plot p{"relative error against storage",
+                 {"factored / original bytes", true},
+                 {"relative error per response (avg)", true},
+                 {}};
     bool truth = false;
     for (std::size_t i = 0; i < methods.size(); ++i) {
       const io::Json& m = methods[i];
       const double ratio = m["factored_bytes"].get<double>() / m["original_bytes"].get<double>();
-      p.series.push_back({m["name"].get<std::string>(), {ratio}, {m["rel_error"]["avg"].get<double>()}, palette(i),
-                          false, true, false});
+      p.series.push_back({m["name"].get<std::string>(),
+                          {ratio},
+                          {m["rel_error"]["avg"].get<double>()},
+                          palette(i),
+                          false,
+                          true,
+                          false});
       if (!m["rel_error_vs_truth"].is_null()) {
-        p.series.push_back({"", {ratio}, {m["rel_error_vs_truth"]["avg"].get<double>()}, palette(i), false, true,
+        p.series.push_back({"",
+                            {ratio},
+                            {m["rel_error_vs_truth"]["avg"].get<double>()},
+                            palette(i),
+                            false,
+                            true,
                             true});
         truth = true;
       }
     }
     s << "<div class=\"figs\">"
       << figure({pics.png("compression.png", plot::render(p)),
-                 std::string("each model's average relative error against the measured responses (discs)") +
+                 std::string(
+                     "each model's average relative error against the measured responses (discs)") +
                      (truth ? " and against ground truth (rings)" : "") + ", by its size",
                  540, false});
     // Convergence: the fits that keep an error history (nmf, knmf).
-    plot::Plot c{"convergence of the fits", {"iteration", false}, {"weighted error (sum over R, G, B)", true}, {}};
+    plot::Plot c{"convergence of the fits",
+                 {"iteration", false},
+                 {"weighted error (sum over R, G, B)", true},
+                 {}};
     for (std::size_t i = 0; i < in.methods.size(); ++i) {
       const std::string schema = methods[i]["method"].get<std::string>();
       if (schema != "nmf" && schema != "knmf") continue;
@@ -322,25 +365,34 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
     }
     if (!c.series.empty())
       s << figure({pics.png("convergence.png", plot::render(c)),
-                   "the weighted error after each iteration; knmf's curve is its nmf start, then its own error, "
-                   "weighted otherwise: the step at the switch is not a gain", 540, false});
+                   "the weighted error after each iteration; knmf's curve is its nmf start, then "
+                   "its own error, "
+                   "weighted otherwise: the step at the switch is not a gain",
+                   540, false});
     if (clusters) {
-      plot::Plot f{"radial fall-off of the cluster kernels", {"distance |xo - xi| (grid texels)", false},
-                   {"kernel g_c (mean over the ring)", true}, {}};
+      plot::Plot f{"radial fall-off of the cluster kernels",
+                   {"distance |xo - xi| (grid texels)", false},
+                   {"kernel g_c (mean over the ring)", true},
+                   {}};
       const auto profiles = radial_profiles(*clusters);
       const char* names[3] = {"R", "G", "B"};
       const cv::Scalar channel[3] = {{40, 39, 214}, {44, 160, 44}, {180, 119, 31}};
       for (std::size_t k = 0; k < profiles.size(); ++k)
         for (int ch = 0; ch < 3; ++ch) {
-          plot::Series series{"cluster " + std::to_string(k) + " " + names[ch], {}, profiles[k][std::size_t(ch)],
-                              channel[ch] * (1.0 - 0.5 * double(k) / double(std::max<std::size_t>(1, profiles.size())))};
+          plot::Series series{
+              "cluster " + std::to_string(k) + " " + names[ch],
+              {},
+              profiles[k][std::size_t(ch)],
+              channel[ch] *
+                  (1.0 - 0.5 * double(k) / double(std::max<std::size_t>(1, profiles.size())))};
           for (std::size_t r = 0; r < series.y.size(); ++r) series.x.push_back(double(r));
           f.series.push_back(std::move(series));
         }
       s << figure({pics.png("falloff.png", plot::render(f)),
-                   "each cluster's kernel g_c by distance from the lit point, per channel (shade: cluster); a flat "
-                   "tail is the kernel's floor (eps of its peak)", 540,
-                   false});
+                   "each cluster's kernel g_c by distance from the lit point, per channel (shade: "
+                   "cluster); a flat "
+                   "tail is the kernel's floor (eps of its peak)",
+                   540, false});
     }
     s << "</div>\n";
   }
@@ -349,8 +401,9 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
   std::vector<exr::Image> maps;
   std::vector<float> all;
   for (const auto& m : in.methods) {
-    const fs::path map = m.evaluation.extension() == ".json" ? m.evaluation.parent_path() / m.evaluation.stem()
-                                                              : m.evaluation;
+    const fs::path map = m.evaluation.extension() == ".json"
+                             ? m.evaluation.parent_path() / m.evaluation.stem()
+                             : m.evaluation;
     maps.push_back(exr::read(map));
     all.insert(all.end(), maps.back().pixels.begin(), maps.back().pixels.end());
   }
@@ -368,23 +421,31 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
     const io::Json& m = methods[i];
     const std::string id = slug(mi.name);
     tick(mi.name);
-    s << "<h2 id=\"" << esc(id) << "\">" << esc(mi.name) << "</h2>\n<p>" << esc(m["method"].get<std::string>()) << ", "
-      << esc(m["ratio_text"].get<std::string>()) << " of the measured responses' size; relative error "
+    s << "<h2 id=\"" << esc(id) << "\">" << esc(mi.name) << "</h2>\n<p>"
+      << esc(m["method"].get<std::string>()) << ", " << esc(m["ratio_text"].get<std::string>())
+      << " of the measured responses' size; relative error "
       << fmt("%.4f", m["rel_error"]["avg"].get<double>()) << " on average against them"
       << (m["rel_error_vs_truth"].is_null()
               ? std::string()
-              : ", " + fmt("%.4f", m["rel_error_vs_truth"]["avg"].get<double>()) + " against ground truth")
+              : ", " + fmt("%.4f", m["rel_error_vs_truth"]["avg"].get<double>()) +
+                    " against ground truth")
       << ".</p>\n<div class=\"figs\">";
-    s << "<figure style=\"width:192px\"><img src=\"" << esc(pics.png(id + "-error.png", viridis(maps[i], top)))
+    s << "<figure style=\"width:192px\"><img src=\""
+      << esc(pics.png(id + "-error.png", viridis(maps[i], top)))
       << "\" width=\"192\" class=\"px\" alt=\"" << esc(mi.name) << " error map\">"
-      << "<figcaption>relative error of each point's response (sss-eval)<br><img src=\"" << html.stem().string()
-      << "/scale.png\" width=\"192\" height=\"12\" alt=\"scale\"><span class=\"bar\"><span>0</span><span>"
-      << fmt("%.3g", top / 2) << "</span><span>" << fmt("%.3g", top) << "+</span></span></figcaption></figure>";
+      << "<figcaption>relative error of each point's response (sss-eval)<br><img src=\""
+      << html.stem().string()
+      << "/scale.png\" width=\"192\" height=\"12\" alt=\"scale\"><span "
+         "class=\"bar\"><span>0</span><span>"
+      << fmt("%.3g", top / 2) << "</span><span>" << fmt("%.3g", top)
+      << "+</span></span></figcaption></figure>";
     const auto model = factor::load_model(mi.model);
     const exr::Image albedo = textures::albedo_map(*model, {});
-    s << figure({pics.png(id + "-albedo.png", render::preview_image(albedo, albedo_white > 0 ? albedo_white
-                                                                                     : render::preview_white(albedo))),
-                 "albedo" + std::string(albedo_white > 0 ? " (on the measured albedo's scale)" : "")});
+    s << figure(
+        {pics.png(id + "-albedo.png",
+                  render::preview_image(
+                      albedo, albedo_white > 0 ? albedo_white : render::preview_white(albedo))),
+         "albedo" + std::string(albedo_white > 0 ? " (on the measured albedo's scale)" : "")});
     s << "</div>\n";
 
     // Relit pairs: sss-eval's previews, listed in its manifest.
@@ -400,21 +461,27 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
       std::string measured, modelled;
       for (const auto& p : m["relight"]["projections"]) {
         const std::string name = p["name"].get<std::string>();
-        const auto ref = previews.find(name + "-reference.png"), mod = previews.find(name + "-model.png");
-        if (ref == previews.end() || mod == previews.end() || !fs::exists(ref->second) || !fs::exists(mod->second)) {
+        const auto ref = previews.find(name + "-reference.png"),
+                   mod = previews.find(name + "-model.png");
+        if (ref == previews.end() || mod == previews.end() || !fs::exists(ref->second) ||
+            !fs::exists(mod->second)) {
           missing += (missing.empty() ? "" : ", ") + name;
           continue;
         }
         any = true;
-        measured += figure({pics.copy(id + "-" + slug(name) + "-measured.png", ref->second), name + ": measured", 160});
+        measured += figure({pics.copy(id + "-" + slug(name) + "-measured.png", ref->second),
+                            name + ": measured", 160});
         modelled += figure({pics.copy(id + "-" + slug(name) + "-model.png", mod->second),
-                            name + ": " + mi.name + ", relative error " + fmt("%.4f", p["relative_error"].get<double>()),
+                            name + ": " + mi.name + ", relative error " +
+                                fmt("%.4f", p["relative_error"].get<double>()),
                             160});
       }
       if (any)
-        s << "<p class=\"note\">The sample rendered from the measured responses (top) and from the model (below) "
+        s << "<p class=\"note\">The sample rendered from the measured responses (top) and from the "
+             "model (below) "
              "under each projection, each pair on one scale.</p>\n"
-          << "<div class=\"figs\">" << measured << "</div>\n<div class=\"figs\">" << modelled << "</div>\n";
+          << "<div class=\"figs\">" << measured << "</div>\n<div class=\"figs\">" << modelled
+          << "</div>\n";
       if (!missing.empty())
         s << "<p class=\"note\">No relit previews for " << esc(missing)
           << ": sss-eval was run without --relight-dir, or its files moved.</p>\n";
@@ -427,19 +494,24 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
       std::map<std::string, int> shown;
       bool any_signed = false;
       for (const auto& t : set.textures) {
-        if (t.role != "F" && t.role != "H" && t.role != "V" && t.role != "f" && t.role != "v") continue;
+        if (t.role != "F" && t.role != "H" && t.role != "V" && t.role != "f" && t.role != "v")
+          continue;
         if (shown[t.role]++ >= 4) continue;
         bool is_signed = false;
         const cv::Mat pic = channel_strip(t.image, &is_signed);
         any_signed = any_signed || is_signed;
         const std::string base = fs::path(t.file).stem().string();
-        figs += figure({pics.png(id + "-" + base + ".png", pic), t.role + "_" + std::to_string(t.index) + ": R | G | B",
+        figs += figure({pics.png(id + "-" + base + ".png", pic),
+                        t.role + "_" + std::to_string(t.index) + ": R | G | B",
                         t.image.width > 2 * t.image.height ? 480 : 240});
       }
       if (!figs.empty())
-        s << "<h3>" << esc(mi.name) << " factors</h3>\n<p class=\"note\">The first terms (at most four of each), "
-          << "each channel apart, on its own scale" << (any_signed ? "; signed ones with grey at 0" : "")
-          << ". F, f: over the lit points; H: over the exit points; V, v: kernels over the offset xo - xi.</p>\n"
+        s << "<h3>" << esc(mi.name)
+          << " factors</h3>\n<p class=\"note\">The first terms (at most four of each), "
+          << "each channel apart, on its own scale"
+          << (any_signed ? "; signed ones with grey at 0" : "")
+          << ". F, f: over the lit points; H: over the exit points; V, v: kernels over the offset "
+             "xo - xi.</p>\n"
           << "<div class=\"figs\">" << figs << "</div>\n";
     } catch (const Error& e) {
       s << "<p class=\"note\">No factor pictures: " << esc(e.what()) << "</p>\n";

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
-
 #include <opencv2/imgproc.hpp>
 
 #include "util/error.h"
@@ -17,9 +16,13 @@ constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
 const cv::Scalar kInk{30, 30, 30};
 const cv::Scalar kGrid{225, 225, 225};
 
-bool drawable(double v, bool log) { return std::isfinite(v) && (!log || v > 0); }
+bool drawable(double v, bool log) {
+  return std::isfinite(v) && (!log || v > 0);
+}
 
-double to_axis(double v, bool log) { return log ? std::log10(v) : v; }
+double to_axis(double v, bool log) {
+  return log ? std::log10(v) : v;
+}
 
 // 1, 2 or 5 times a power of ten: the linear tick step for about `count` ticks.
 double nice_step(double span, int count) {
@@ -52,7 +55,8 @@ std::vector<double> log_steps(double lo, double hi) {
   const bool fine = e1 - e0 <= 2;
   std::vector<double> v;
   for (int e = e0; e <= std::max(e1, e0 + 1); ++e)
-    for (double m : fine ? std::vector<double>{1, 2, 5} : std::vector<double>{1}) v.push_back(m * std::pow(10.0, e));
+    for (double m : fine ? std::vector<double>{1, 2, 5} : std::vector<double>{1})
+      v.push_back(m * std::pow(10.0, e));
   return v;
 }
 
@@ -96,7 +100,8 @@ std::vector<double> ticks(double lo, double hi, bool log) {
     return t;
   }
   const double step = nice_step(hi - lo > 0 ? b - a : 1, 5);
-  for (double v = a; v <= b + step * 1e-6; v += step) t.push_back(std::abs(v) < step * 1e-9 ? 0.0 : v);
+  for (double v = a; v <= b + step * 1e-6; v += step)
+    t.push_back(std::abs(v) < step * 1e-9 ? 0.0 : v);
   return t;
 }
 
@@ -135,11 +140,13 @@ cv::Mat render(const Plot& p, int width, int height) {
   cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
   const cv::Rect area(78, 36, width - 78 - 18, height - 36 - 52);
   const auto px = [&](double x) {
-    const double t = (to_axis(x, p.x.log) - to_axis(xa, p.x.log)) / (to_axis(xb, p.x.log) - to_axis(xa, p.x.log));
+    const double t = (to_axis(x, p.x.log) - to_axis(xa, p.x.log)) /
+                     (to_axis(xb, p.x.log) - to_axis(xa, p.x.log));
     return area.x + t * area.width;
   };
   const auto py = [&](double y) {
-    const double t = (to_axis(y, p.y.log) - to_axis(ya, p.y.log)) / (to_axis(yb, p.y.log) - to_axis(ya, p.y.log));
+    const double t = (to_axis(y, p.y.log) - to_axis(ya, p.y.log)) /
+                     (to_axis(yb, p.y.log) - to_axis(ya, p.y.log));
     return area.y + area.height - t * area.height;
   };
   const auto point = [&](double x, double y) {
@@ -168,7 +175,8 @@ cv::Mat render(const Plot& p, int width, int height) {
     cv::putText(label, p.y.label, {2, size.height + 2}, kFont, 0.48, kInk, 1, cv::LINE_AA);
     cv::rotate(label, label, cv::ROTATE_90_COUNTERCLOCKWISE);
     const int top = std::max(0, area.y + area.height / 2 - label.rows / 2);
-    if (top + label.rows <= img.rows && label.cols + 4 <= img.cols) label.copyTo(img(cv::Rect(4, top, label.cols, label.rows)));
+    if (top + label.rows <= img.rows && label.cols + 4 <= img.cols)
+      label.copyTo(img(cv::Rect(4, top, label.cols, label.rows)));
   }
 
   // Series, clipped to the plot area.
@@ -177,10 +185,12 @@ cv::Mat render(const Plot& p, int width, int height) {
   for (const auto& s : p.series) {
     std::vector<cv::Point> pts;
     for (std::size_t i = 0; i < std::min(s.x.size(), s.y.size()); ++i)
-      if (drawable(s.x[i], p.x.log) && drawable(s.y[i], p.y.log)) pts.push_back(point(s.x[i], s.y[i]) + shift);
+      if (drawable(s.x[i], p.x.log) && drawable(s.y[i], p.y.log))
+        pts.push_back(point(s.x[i], s.y[i]) + shift);
     if (s.line && pts.size() > 1) cv::polylines(inside, pts, false, s.colour, 2, cv::LINE_AA);
     if (s.markers)
-      for (const auto& q : pts) cv::circle(inside, q, 5, s.colour, s.hollow ? 2 : cv::FILLED, cv::LINE_AA);
+      for (const auto& q : pts)
+        cv::circle(inside, q, 5, s.colour, s.hollow ? 2 : cv::FILLED, cv::LINE_AA);
   }
 
   // Legend, top right inside the area.
@@ -194,14 +204,16 @@ cv::Mat render(const Plot& p, int width, int height) {
       w = std::max(w, cv::getTextSize(s->label, kFont, 0.42, 1, &base).width);
     }
     const int row = 17;
-    const cv::Rect box(area.x + area.width - w - 46, area.y + 6, w + 40, row * static_cast<int>(listed.size()) + 8);
+    const cv::Rect box(area.x + area.width - w - 46, area.y + 6, w + 40,
+                       row * static_cast<int>(listed.size()) + 8);
     cv::rectangle(img, box, cv::Scalar(255, 255, 255), cv::FILLED);
     cv::rectangle(img, box, kGrid, 1);
     for (std::size_t i = 0; i < listed.size(); ++i) {
       const int y = box.y + 12 + row * static_cast<int>(i);
       const auto& s = *listed[i];
       if (s.line) cv::line(img, {box.x + 6, y}, {box.x + 26, y}, s.colour, 2, cv::LINE_AA);
-      if (s.markers) cv::circle(img, {box.x + 16, y}, 4, s.colour, s.hollow ? 2 : cv::FILLED, cv::LINE_AA);
+      if (s.markers)
+        cv::circle(img, {box.x + 16, y}, 4, s.colour, s.hollow ? 2 : cv::FILLED, cv::LINE_AA);
       text(img, s.label, {box.x + 32, y}, 0.42, kInk);
     }
   }

@@ -7,10 +7,9 @@
 // already; these plots need axes (linear or decades), tick labels, lines, markers and a legend,
 // which is all this draws. Text is OpenCV's Hershey simplex font, anti-aliased.
 
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
-
-#include <opencv2/core.hpp>
 
 namespace tl::plot {
 
@@ -19,9 +18,9 @@ struct Series {
   std::vector<double> x;  // x[i], y[i]: a point; non-finite ones (and <= 0 on a log axis) skipped
   std::vector<double> y;
   cv::Scalar colour{40, 40, 40};  // BGR
-  bool line = true;                // join the points
-  bool markers = false;            // a disc at each point
-  bool hollow = false;             // markers as rings
+  bool line = true;               // join the points
+  bool markers = false;           // a disc at each point
+  bool hollow = false;            // markers as rings
 };
 
 struct Axis {
