@@ -4,9 +4,11 @@
 #include <cmath>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <map>
 #include <optional>
 #include <set>
 
+#include "acquire/multiplex.h"
 #include "io/atomic.h"
 
 #include "util/error.h"
@@ -38,6 +40,7 @@ const char* kind_name(PatternKind k) {
     case PatternKind::kWhite: return "white";
     case PatternKind::kDots: return "dots";
     case PatternKind::kGrid: return "grid";
+    case PatternKind::kMux: return "mux";
   }
   return "?";
 }
@@ -65,6 +68,11 @@ bool PatternOptions::IsValid(std::string* error) const {
                 "); choose a spacing between 1 and " + std::to_string(std::min(r.w, r.h)));
   if (bit_depth != 8 && bit_depth != 16)
     return fail("bit depth must be 8 or 16, got " + std::to_string(bit_depth));
+  if (multiplex != "none" && multiplex != "hadamard")
+    return fail("multiplex must be 'none' or 'hadamard', got " + quote(multiplex));
+  if (multiplex == "hadamard" && !is_s_matrix_size(group))
+    return fail("a Hadamard group has 2^k - 1 offsets, not " + std::to_string(group) +
+                "; choose a group size of 1, 3, 7, 15, 31, 63, 127 or 255");
   if (dot_radius < 1) return fail("dot radius must be at least 1, got " + std::to_string(dot_radius));
   const int ra = anchor_radius_for(dot_radius);
   if (dot_spacing < 2 * ra + 3)
@@ -156,6 +164,45 @@ PatternSet plan_patterns(const PatternOptions& opt) {
     }
   Rng rng(opt.seed);
   rng.shuffle(grid);
+  set.multiplex = opt.multiplex;
+  if (opt.multiplex == "hadamard") {
+    // Consecutive offsets of the shuffled grid form a group, so each group's offsets lie
+    // spread over the S x S cell; the mux patterns are shown in a shuffled order too.
+    set.group = opt.group;
+    const std::vector<int> sizes = group_sizes(static_cast<int>(grid.size()), opt.group);
+    const int gw = static_cast<int>(std::to_string(std::max<std::size_t>(sizes.size(), 1) - 1).size());
+    const int jw = static_cast<int>(std::to_string(opt.group - 1).size());
+    std::vector<Pattern> mux;
+    std::size_t first = 0;
+    for (std::size_t g = 0; g < sizes.size(); ++g) {
+      const int n = sizes[g];
+      const std::vector<std::uint8_t> code = s_matrix(n);
+      MuxGroup group;
+      group.size = n;
+      for (int i = 0; i < n; ++i) {
+        Pattern& offset = grid[first + std::size_t(i)];
+        offset.group = static_cast<int>(g);
+        offset.code_index = i;
+        offset.shown = false;
+        group.offsets.push_back(offset.id);
+      }
+      for (int j = 0; j < n; ++j) {
+        Pattern m;
+        m.id = "mux-" + padded(static_cast<int>(g), std::max(gw, 3)) + "-" + padded(j, jw);
+        m.kind = PatternKind::kMux;
+        m.group = static_cast<int>(g);
+        m.code_index = j;
+        for (int i = 0; i < n; ++i)
+          if (code[std::size_t(j) * n + i]) m.lit.push_back(group.offsets[std::size_t(i)]);
+        group.patterns.push_back(m.id);
+        mux.push_back(std::move(m));
+      }
+      set.groups.push_back(std::move(group));
+      first += std::size_t(n);
+    }
+    rng.shuffle(mux);
+    for (Pattern& p : mux) set.patterns.push_back(std::move(p));
+  }
   for (Pattern& p : grid) set.patterns.push_back(std::move(p));
   for (std::size_t i = 0; i < set.patterns.size(); ++i) set.patterns[i].order = static_cast<int>(i);
   return set;
@@ -172,15 +219,23 @@ cv::Mat render_pattern(const PatternSet& set, const Pattern& p) {
       img.setTo(cv::Scalar(white));
       break;
     case PatternKind::kGrid:
-      for (int j = 0; j < p.count_y; ++j)
-        for (int i = 0; i < p.count_x; ++i) {
-          const int x = p.origin_x + i * p.step, y = p.origin_y + j * p.step;
-          if (type == CV_16UC1)
-            img.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(white);
-          else
-            img.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(white);
-        }
+    case PatternKind::kMux: {
+      const auto lattice = [&](const Pattern& g) {
+        for (int j = 0; j < g.count_y; ++j)
+          for (int i = 0; i < g.count_x; ++i) {
+            const int x = g.origin_x + i * g.step, y = g.origin_y + j * g.step;
+            if (type == CV_16UC1)
+              img.at<std::uint16_t>(y, x) = static_cast<std::uint16_t>(white);
+            else
+              img.at<std::uint8_t>(y, x) = static_cast<std::uint8_t>(white);
+          }
+      };
+      if (p.kind == PatternKind::kGrid)
+        lattice(p);
+      else
+        for (const std::string& id : p.lit) lattice(set.find(id));
       break;
+    }
     case PatternKind::kDots: {
       // A pixel is lit when its centre is within the radius: (x-cx)^2 + (y-cy)^2 <= r^2.
       auto disc = [&](const std::array<int, 2>& c, int radius) {
@@ -229,6 +284,16 @@ void to_json(const PatternSet& set, io::Json& out) {
                      {"origin", {p.origin_x, p.origin_y}},
                      {"step", p.step},
                      {"count", {p.count_x, p.count_y}}};
+        if (!p.shown) {
+          j["shown"] = false;
+          j["group"] = p.group;
+          j["code_column"] = p.code_index;
+        }
+        break;
+      case PatternKind::kMux:
+        j["group"] = p.group;
+        j["code_row"] = p.code_index;
+        j["rule"] = {{"type", "lattices"}, {"lit", p.lit}};
         break;
       case PatternKind::kDots:
         j["shift"] = {p.shift_x, p.shift_y};
@@ -242,7 +307,69 @@ void to_json(const PatternSet& set, io::Json& out) {
     list.push_back(std::move(j));
   }
   out["patterns"] = std::move(list);
+  io::Json mux = {{"code", set.multiplex}};
+  if (set.multiplex == "hadamard") {
+    mux["group"] = set.group;
+    io::Json groups = io::Json::array();
+    for (const MuxGroup& g : set.groups) {
+      const std::vector<std::uint8_t> code = s_matrix(g.size);
+      io::Json matrix = io::Json::array();
+      for (int j = 0; j < g.size; ++j)
+        matrix.push_back(std::vector<int>(code.begin() + std::ptrdiff_t(j) * g.size,
+                                          code.begin() + std::ptrdiff_t(j + 1) * g.size));
+      groups.push_back({{"size", g.size}, {"offsets", g.offsets}, {"patterns", g.patterns}, {"matrix", matrix}});
+    }
+    mux["groups"] = std::move(groups);
+  }
+  out["multiplex"] = std::move(mux);
 }
+
+namespace {
+
+// A multiplexed set read from a file must say consistently what was lit: each group an
+// S-matrix size, naming grid and mux patterns of the set that name it back, and each mux
+// pattern lighting exactly the offsets of its code row. Readers demultiplex by it.
+void check_groups(const PatternSet& set, const std::string& source) {
+  const auto bad = [&](const std::string& what) {
+    return Error(quote(source) + ": " + what, "re-create the pattern set with proj-pattern");
+  };
+  std::map<std::string, const Pattern*> by_id;
+  for (const Pattern& p : set.patterns) by_id[p.id] = &p;
+  const auto get = [&](const std::string& id, PatternKind kind) -> const Pattern& {
+    const auto it = by_id.find(id);
+    if (it == by_id.end() || it->second->kind != kind)
+      throw bad("multiplex group names " + quote(id) + ", which is not a " + kind_name(kind) + " pattern of the set");
+    return *it->second;
+  };
+  for (std::size_t g = 0; g < set.groups.size(); ++g) {
+    const MuxGroup& group = set.groups[g];
+    const std::string name = "multiplex group " + std::to_string(g);
+    if (!is_s_matrix_size(group.size) || group.offsets.size() != std::size_t(group.size) ||
+        group.patterns.size() != std::size_t(group.size))
+      throw bad(name + " has size " + std::to_string(group.size) + " with " + std::to_string(group.offsets.size()) +
+                " offsets and " + std::to_string(group.patterns.size()) + " patterns");
+    const std::vector<std::uint8_t> code = s_matrix(group.size);
+    for (int j = 0; j < group.size; ++j) {
+      const Pattern& m = get(group.patterns[std::size_t(j)], PatternKind::kMux);
+      std::vector<std::string> want;
+      for (int i = 0; i < group.size; ++i)
+        if (code[std::size_t(j) * group.size + i]) want.push_back(group.offsets[std::size_t(i)]);
+      if (m.group != int(g) || m.code_index != j || m.lit != want)
+        throw bad("pattern " + quote(m.id) + " does not light row " + std::to_string(j) + " of " + name + "'s code");
+    }
+    for (int i = 0; i < group.size; ++i) {
+      const Pattern& o = get(group.offsets[std::size_t(i)], PatternKind::kGrid);
+      if (o.group != int(g) || o.code_index != i || o.shown)
+        throw bad("grid pattern " + quote(o.id) + " is not column " + std::to_string(i) + " of " + name);
+    }
+  }
+  for (const Pattern& p : set.patterns)
+    if ((p.kind == PatternKind::kMux || !p.shown) &&
+        (p.group < 0 || std::size_t(p.group) >= set.groups.size()))
+      throw bad("pattern " + quote(p.id) + " belongs to no multiplex group");
+}
+
+}  // namespace
 
 PatternSet pattern_set_from_json(const io::Json& doc, const std::string& source) {
   PatternSet set;
@@ -287,6 +414,16 @@ PatternSet pattern_set_from_json(const io::Json& doc, const std::string& source)
         p.step = integer(rule.at("step"), in + "'step'");
         p.count_x = integer(rule.at("count").at(0), in + "'count'");
         p.count_y = integer(rule.at("count").at(1), in + "'count'");
+        if (j.contains("shown")) {
+          p.shown = j.at("shown").get<bool>();
+          p.group = integer(j.at("group"), in + "'group'");
+          p.code_index = integer(j.at("code_column"), in + "'code_column'");
+        }
+      } else if (kind == "mux") {
+        p.kind = PatternKind::kMux;
+        p.group = integer(j.at("group"), in + "'group'");
+        p.code_index = integer(j.at("code_row"), in + "'code_row'");
+        p.lit = rule.at("lit").get<std::vector<std::string>>();
       } else if (kind == "dots") {
         p.kind = PatternKind::kDots;
         p.shift_x = integer(j.at("shift").at(0), in + "'shift'");
@@ -302,6 +439,25 @@ PatternSet pattern_set_from_json(const io::Json& doc, const std::string& source)
       }
       set.patterns.push_back(std::move(p));
     }
+    // Sets written before multiplexing have no "multiplex": the grid, shown offset by offset.
+    if (doc.contains("multiplex")) {
+      const io::Json& mux = doc.at("multiplex");
+      set.multiplex = mux.at("code").get<std::string>();
+      if (set.multiplex == "hadamard") {
+        set.group = integer(mux.at("group"), "'multiplex.group'");
+        for (const io::Json& g : mux.at("groups")) {
+          MuxGroup group;
+          group.size = integer(g.at("size"), "a multiplex group's 'size'");
+          group.offsets = g.at("offsets").get<std::vector<std::string>>();
+          group.patterns = g.at("patterns").get<std::vector<std::string>>();
+          set.groups.push_back(std::move(group));
+        }
+      } else if (set.multiplex != "none") {
+        throw Error(quote(source) + ": unknown multiplex code " + quote(set.multiplex),
+                    "re-create the pattern set with proj-pattern");
+      }
+    }
+    check_groups(set, source);
   } catch (const io::Json::exception& e) {
     throw Error(quote(source) + " is not a valid pattern set (" + e.what() + ")",
                 "re-create it with proj-pattern");

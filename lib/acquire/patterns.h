@@ -9,6 +9,10 @@
 //           lattice's symmetry so a camera image that is rotated or mirrored still matches
 //   white   the whole projector lit (flat field, white balance)
 //   black   nothing lit (black level, background light)
+//   mux     with --multiplex hadamard: the grid offsets in groups of Hadamard S-matrix codes
+//           (acquire/multiplex.h); pattern j of a group lights the offsets its code row names,
+//           and the grid patterns themselves are not shown but recovered from the group's
+//           captures (the demultiplexing)
 // plan_patterns() decides every pattern; render_pattern() draws one; patterns.json (kind
 // "patterns/1") records the plan so later tools know exactly which pixels were lit.
 
@@ -36,6 +40,8 @@ struct PatternOptions {
   int dot_spacing = 32; // dot lattice spacing D (pixels)
   int dot_shifts = 4;   // dot patterns, shifted by k*D/shifts in x and y
   int bit_depth = 8;    // 8 or 16
+  std::string multiplex = "none";  // "none" (the grid shown offset by offset) or "hadamard"
+  int group = 15;       // hadamard: the largest code (2^k - 1 offsets per group)
   std::uint64_t seed = 1;
 
   // The ROI in use: `roi`, or the whole projector when it is empty.
@@ -45,11 +51,11 @@ struct PatternOptions {
   bool IsValid(std::string* error) const;
 };
 
-enum class PatternKind { kBlack, kWhite, kDots, kGrid };
+enum class PatternKind { kBlack, kWhite, kDots, kGrid, kMux };
 const char* kind_name(PatternKind k);
 
 struct Pattern {
-  std::string id;  // "black", "white", "dots-2", "grid-03-17" (x offset, y offset)
+  std::string id;  // "black", "white", "dots-2", "grid-03-17" (x offset, y offset), "mux-004-11"
   PatternKind kind = PatternKind::kBlack;
   int order = 0;   // position in the display sequence
   // Grid: lit pixels at (origin.x + i*step, origin.y + j*step), i < count_x, j < count_y.
@@ -58,8 +64,21 @@ struct Pattern {
   int shift_x = 0, shift_y = 0;
   int radius = 0, anchor_radius = 0;
   std::vector<std::array<int, 2>> dots, anchors;
+  // Multiplexed sets: a mux pattern's group and code row, and the grid patterns it lights; a
+  // grid pattern's group and code column, and shown = false (its image is demultiplexed).
+  int group = -1, code_index = -1;
+  std::vector<std::string> lit;
+  bool shown = true;
 
   std::string file() const { return id + ".png"; }
+};
+
+// One group of a multiplexed set: `offsets` (grid ids, code column order) captured as
+// `patterns` (mux ids, code row order) through the size x size S-matrix.
+struct MuxGroup {
+  int size = 0;
+  std::vector<std::string> offsets;
+  std::vector<std::string> patterns;
 };
 
 struct PatternSet {
@@ -68,7 +87,11 @@ struct PatternSet {
   Rect dot_roi;
   int bit_depth = 8;
   int spacing = 0;
-  std::vector<Pattern> patterns;  // in display order: black, white, dots, then grid (shuffled)
+  std::vector<Pattern> patterns;  // in display order: black, white, dots, then grid (shuffled);
+                                  // multiplexed: the mux patterns (shuffled), then the grid
+  std::string multiplex = "none";
+  int group = 0;                  // hadamard: the largest code asked for
+  std::vector<MuxGroup> groups;   // hadamard: every group
 
   int white_level() const { return bit_depth == 16 ? 65535 : 255; }
   const Pattern& find(const std::string& id) const;  // throws tl::Error when absent

@@ -179,5 +179,83 @@ TEST(Patterns, JsonIntegersMustFitAnInt) {
   EXPECT_EQ(message([](io::Json&) {}), "no error");
 }
 
+// ---- Multiplexed sets (--multiplex hadamard) ----
+
+PatternOptions multiplexed(int group) {
+  PatternOptions o = small();
+  o.multiplex = "hadamard";
+  o.group = group;
+  return o;
+}
+
+TEST(MultiplexedPatterns, EveryOffsetInOneGroupEachMuxPatternItsCodeRow) {
+  const PatternSet set = plan_patterns(multiplexed(7));
+  // 49 offsets: seven groups of seven.
+  ASSERT_EQ(set.groups.size(), 7u);
+  std::set<std::string> offsets;
+  for (const MuxGroup& g : set.groups) {
+    EXPECT_EQ(g.size, 7);
+    offsets.insert(g.offsets.begin(), g.offsets.end());
+  }
+  EXPECT_EQ(offsets.size(), 49u);
+  int mux = 0, shown_grid = 0;
+  for (const Pattern& p : set.patterns) {
+    shown_grid += p.kind == PatternKind::kGrid && p.shown;
+    if (p.kind != PatternKind::kMux) continue;
+    ++mux;
+    EXPECT_EQ(p.lit.size(), 4u) << p.id;  // (n + 1) / 2
+    // The image lights exactly the union of its offsets' lattices.
+    const cv::Mat img = render_pattern(set, p);
+    cv::Mat want(img.size(), img.type(), cv::Scalar(0));
+    for (const std::string& id : p.lit) cv::max(want, render_pattern(set, set.find(id)), want);
+    EXPECT_EQ(cv::countNonZero(img != want), 0) << p.id;
+  }
+  EXPECT_EQ(mux, 49);
+  EXPECT_EQ(shown_grid, 0);
+  // Shown first: black, white, the dots, then the mux patterns; the grid (not shown) last.
+  EXPECT_EQ(set.patterns.back().kind, PatternKind::kGrid);
+}
+
+TEST(MultiplexedPatterns, LeftoverOffsetsGoIntoSmallerCodes) {
+  const PatternSet set = plan_patterns(multiplexed(15));
+  std::vector<int> sizes;
+  for (const MuxGroup& g : set.groups) sizes.push_back(g.size);
+  EXPECT_EQ(sizes, (std::vector<int>{15, 15, 15, 3, 1}));  // 49 = 3 * 15 + 3 + 1
+}
+
+TEST(MultiplexedPatterns, RoundTripsThroughJsonAndIsChecked) {
+  const PatternSet set = plan_patterns(multiplexed(7));
+  io::Json j;
+  to_json(set, j);
+  EXPECT_EQ(j["multiplex"]["code"], "hadamard");
+  EXPECT_EQ(j["multiplex"]["groups"][0]["matrix"][0], (std::vector<int>{1, 0, 1, 0, 1, 0, 1}));
+  const PatternSet back = pattern_set_from_json(j, "patterns.json");
+  ASSERT_EQ(back.groups.size(), set.groups.size());
+  EXPECT_EQ(back.groups[3].offsets, set.groups[3].offsets);
+  const Pattern& m = back.find(set.groups[2].patterns[5]);
+  EXPECT_EQ(m.lit, set.find(m.id).lit);
+  EXPECT_FALSE(back.find(set.groups[2].offsets[0]).shown);
+  // A mux pattern that lights another offset than its code row says is refused.
+  io::Json bad = j;
+  for (auto& p : bad["patterns"])
+    if (p["kind"] == "mux") {
+      p["rule"]["lit"][0] = bad["multiplex"]["groups"][6]["offsets"][0];
+      break;
+    }
+  EXPECT_THROW(pattern_set_from_json(bad, "patterns.json"), Error);
+  // A set without "multiplex" (written before it existed) is the plain grid.
+  io::Json old;
+  to_json(plan_patterns(small()), old);
+  old.erase("multiplex");
+  EXPECT_EQ(pattern_set_from_json(old, "patterns.json").multiplex, "none");
+}
+
+TEST(MultiplexedPatterns, GroupSizeMustBeACodeSize) {
+  EXPECT_THROW(plan_patterns(multiplexed(8)), UsageError);
+  PatternOptions o = small();
+  o.multiplex = "walsh";
+  EXPECT_THROW(plan_patterns(o), UsageError);
+}
+
 }  // namespace
 }  // namespace tl::acquire

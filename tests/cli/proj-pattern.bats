@@ -167,3 +167,44 @@ assert m['inputs'][0]['path'] == 'params.json'"
   assert_success
   assert_output ""
 }
+
+@test "--multiplex hadamard: mux patterns lighting half a group each, the code in patterns.json" {
+  run proj-pattern "${small[@]}" --multiplex hadamard --group 7 -o p
+  assert_success
+  validate p/patterns.json
+  # 49 offsets in seven groups of seven: 49 mux patterns to show; the grid still listed.
+  [[ $(ls p/mux-*.png | wc -l) == 49 && $(ls p/grid-*.png | wc -l) == 49 ]] || false
+  [[ $(jq '.stats.mux' p/patterns.json) == 49 && $(jq '.multiplex.groups | length' p/patterns.json) == 7 ]] || false
+  [[ $(jq -c '.multiplex.groups[0].matrix[0]' p/patterns.json) == "[1,0,1,0,1,0,1]" ]] || false
+  [[ $(jq '[.patterns[] | select(.kind == "grid" and .shown == false)] | length' p/patterns.json) == 49 ]] || false
+  # A mux image lights exactly its offsets' pixels: 4 lattices of the 7 x 7 cell's points.
+  run /usr/bin/python3 -c "
+import json
+from PIL import Image
+m = json.load(open('p/patterns.json'))
+mux = next(p for p in m['patterns'] if p['kind'] == 'mux')
+lit = set()
+for gid in mux['rule']['lit']:
+    g = next(p for p in m['patterns'] if p['id'] == gid)['rule']
+    for j in range(g['count'][1]):
+        for i in range(g['count'][0]):
+            lit.add((g['origin'][0] + i * g['step'], g['origin'][1] + j * g['step']))
+img = Image.open('p/' + mux['file'])
+on = {(x, y) for y in range(img.height) for x in range(img.width) if img.getpixel((x, y))}
+assert on == lit and len(mux['rule']['lit']) == 4, (len(on), len(lit))"
+  assert_success
+  # Deterministic: the same seed gives the same bytes.
+  proj-pattern "${small[@]}" --multiplex hadamard --group 7 -o q --quiet
+  diff <(cd p && sha256sum *.png) <(cd q && sha256sum *.png)
+}
+
+# bats test_tags=bad-input
+@test "--multiplex: an unknown code or a group that is no S-matrix size is a usage error" {
+  run proj-pattern "${small[@]}" --multiplex walsh -o p
+  assert_failure 2
+  assert_output --partial "--multiplex"
+  run proj-pattern "${small[@]}" --multiplex hadamard --group 8 -o p
+  assert_failure 2
+  assert_output --partial "2^k - 1"
+  assert_not_exist p/patterns.json
+}

@@ -41,6 +41,15 @@ int main(int argc, char** argv) {
   tool.option("--dot-shifts", opt.dot_shifts, "Dot patterns, each shifted by a fraction of the spacing",
               1, 1 << 16);
   tool.option("--bit-depth", opt.bit_depth, "PNG bit depth: 8 or 16", 8, 16);
+  tool.option("--multiplex", opt.multiplex,
+              "none: each grid offset shown alone; hadamard: the offsets in groups of Hadamard S-matrix "
+              "codes, each pattern lighting about half a group (mux-G-J), the single-offset images "
+              "recovered by demultiplexing")
+      ->check(CLI::IsMember({"none", "hadamard"}));
+  tool.option("--group", opt.group,
+              "hadamard: offsets per group, 2^k - 1 (1, 3, 7, 15, 31, 63, ...); the rest of the offsets go "
+              "into smaller codes",
+              1, 1 << 16);
 
   return tool.run(argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
@@ -68,12 +77,13 @@ int main(int argc, char** argv) {
     io::Json fields;
     acquire::to_json(set, fields);
     for (auto& [k, v] : fields.items()) m[k] = v;
-    int grid = 0, dots = 0;
+    int grid = 0, dots = 0, mux = 0;
     for (const auto& p : set.patterns) {
       grid += p.kind == acquire::PatternKind::kGrid;
       dots += p.kind == acquire::PatternKind::kDots;
+      mux += p.kind == acquire::PatternKind::kMux;
     }
-    m.stats() = {{"patterns", set.patterns.size()}, {"grid", grid}, {"dots", dots},
+    m.stats() = {{"patterns", set.patterns.size()}, {"grid", grid}, {"dots", dots}, {"mux", mux},
                  {"written", stats.written}, {"unchanged", stats.unchanged},
                  {"removed", stats.removed}};
     m.timing()["seconds"] =

@@ -1,0 +1,122 @@
+#include "acquire/multiplex.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numeric>
+#include <random>
+
+#include "util/error.h"
+
+namespace tl::acquire {
+namespace {
+
+TEST(SMatrix, SizesAreTwoToTheKMinusOne) {
+  for (int n : {1, 3, 7, 15, 31, 63, 127, 255}) EXPECT_TRUE(is_s_matrix_size(n)) << n;
+  for (int n : {0, 2, 4, 5, 6, 8, 9, 16, 62, 64, -1}) EXPECT_FALSE(is_s_matrix_size(n)) << n;
+  EXPECT_THROW(s_matrix(8), UsageError);
+}
+
+TEST(SMatrix, RowsHoldHalfTheOffsetsAndOverlapByAQuarter) {
+  for (int n : {1, 3, 7, 15, 63}) {
+    const auto s = s_matrix(n);
+    for (int j = 0; j < n; ++j) {
+      int ones = 0;
+      for (int i = 0; i < n; ++i) {
+        ones += s[std::size_t(j) * n + i];
+        EXPECT_EQ(s[std::size_t(j) * n + i], s[std::size_t(i) * n + j]);  // symmetric
+      }
+      EXPECT_EQ(ones, (n + 1) / 2) << "n " << n << " row " << j;
+      for (int k = j + 1; k < n; ++k) {
+        int both = 0;
+        for (int i = 0; i < n; ++i) both += s[std::size_t(j) * n + i] & s[std::size_t(k) * n + i];
+        EXPECT_EQ(both, (n + 1) / 4) << "n " << n << " rows " << j << ", " << k;
+      }
+    }
+  }
+}
+
+TEST(SMatrix, GroupsCoverTheOffsetsWithCodeSizes) {
+  EXPECT_EQ(group_sizes(1521, 63), (std::vector<int>{63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63,
+                                                       63, 63, 63, 63, 63, 63, 63, 63, 63, 7, 1, 1}));
+  EXPECT_EQ(group_sizes(10, 7), (std::vector<int>{7, 3}));
+  EXPECT_EQ(group_sizes(5, 1), (std::vector<int>{1, 1, 1, 1, 1}));
+  EXPECT_TRUE(group_sizes(0, 7).empty());
+  for (int offsets : {1, 2, 100, 225, 1521})
+    for (int n : {1, 3, 7, 15, 31}) {
+      const auto g = group_sizes(offsets, n);
+      EXPECT_EQ(std::accumulate(g.begin(), g.end(), 0), offsets);
+      for (int size : g) EXPECT_TRUE(is_s_matrix_size(size) && size <= n);
+    }
+  EXPECT_THROW(group_sizes(10, 6), UsageError);
+}
+
+// Multiplexed measurements of known single-offset images, without noise, come back exactly.
+TEST(Demultiplex, RecoversTheSingleOffsetImagesExactly) {
+  for (int n : {1, 3, 7, 15}) {
+    const std::size_t pixels = 50;
+    const std::size_t images = static_cast<std::size_t>(n);
+    std::mt19937 rng(n);
+    std::uniform_real_distribution<float> u(0, 1);
+    std::vector<std::vector<float>> x(images, std::vector<float>(pixels));
+    for (auto& img : x)
+      for (float& v : img) v = u(rng) * std::pow(10.0f, -4 * u(rng));  // four decades, as tails
+    const auto s = s_matrix(n);
+    std::vector<std::vector<float>> m(images, std::vector<float>(pixels, 0));
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i)
+        if (s[std::size_t(j) * n + i])
+          for (std::size_t p = 0; p < pixels; ++p) m[std::size_t(j)][p] += x[std::size_t(i)][p];
+    std::vector<std::vector<float>> out(images, std::vector<float>(pixels));
+    std::vector<const float*> in_ptr;
+    std::vector<float*> out_ptr;
+    for (int j = 0; j < n; ++j) in_ptr.push_back(m[std::size_t(j)].data()), out_ptr.push_back(out[std::size_t(j)].data());
+    demultiplex(n, in_ptr, out_ptr, pixels);
+    for (int i = 0; i < n; ++i)
+      for (std::size_t p = 0; p < pixels; ++p)
+        EXPECT_NEAR(out[std::size_t(i)][p], x[std::size_t(i)][p], 2e-7 * n) << "n " << n << " image " << i;
+  }
+}
+
+// Under equal, independent noise each recovered image's standard deviation is the single
+// capture's divided by (n + 1) / (2 sqrt(n)); demultiplex_variance predicts it.
+TEST(Demultiplex, NoiseFallsByTheMultiplexGain) {
+  const int n = 15;
+  const std::size_t pixels = 200000;
+  const std::size_t images = n;
+  const float sigma = 0.01f;
+  std::mt19937 rng(7);
+  std::normal_distribution<float> noise(0, sigma);
+  std::vector<std::vector<float>> m(images, std::vector<float>(pixels));
+  for (auto& img : m)
+    for (float& v : img) v = noise(rng);  // x = 0: the measurements are pure noise
+  std::vector<std::vector<float>> out(images, std::vector<float>(pixels));
+  std::vector<const float*> in_ptr;
+  std::vector<float*> out_ptr;
+  for (int j = 0; j < n; ++j) in_ptr.push_back(m[std::size_t(j)].data()), out_ptr.push_back(out[std::size_t(j)].data());
+  demultiplex(n, in_ptr, out_ptr, pixels);
+  double sum2 = 0;
+  for (const auto& img : out)
+    for (float v : img) sum2 += double(v) * v;
+  const double measured = std::sqrt(sum2 / double(n * pixels));
+  EXPECT_NEAR(sigma / measured, multiplex_gain(n), 0.01 * multiplex_gain(n));
+  EXPECT_NEAR(multiplex_gain(n), 16 / (2 * std::sqrt(15.0)), 1e-12);
+
+  std::vector<std::vector<float>> var(images, std::vector<float>(4, sigma * sigma));
+  std::vector<const float*> var_ptr;
+  for (const auto& v : var) var_ptr.push_back(v.data());
+  std::vector<float> predicted(4);
+  demultiplex_variance(n, var_ptr, predicted.data(), predicted.size());
+  EXPECT_NEAR(std::sqrt(predicted[0]), sigma / multiplex_gain(n), 1e-9);
+}
+
+TEST(Demultiplex, AGroupTakesNImages) {
+  std::vector<float> a(4), b(4);
+  std::vector<const float*> in{a.data(), b.data()};
+  std::vector<float*> out{a.data(), b.data()};
+  EXPECT_THROW(demultiplex(3, in, out, 4), Error);
+  EXPECT_THROW(demultiplex(2, in, out, 4), UsageError);
+}
+
+}  // namespace
+}  // namespace tl::acquire
