@@ -196,6 +196,27 @@ std::vector<std::array<std::vector<double>, 3>> radial_profiles(const factor::Cl
   return out;
 }
 
+// An image read for the page: every value finite, or a clear error naming the file.
+exr::Image read_finite(const fs::path& path) {
+  exr::Image img = exr::read(path);
+  for (float v : img.pixels)
+    if (!std::isfinite(v))
+      throw Error(quote(path.string()) + " holds a non-finite value (NaN or infinity)",
+                  "re-run the step that wrote it");
+  return img;
+}
+
+// The grid of a clusters or responses file against the models': pictures of another sample
+// must not sit beside them.
+void check_grid(const io::Json& methods, int width, int height, const fs::path& path) {
+  if (methods.empty()) return;
+  const io::Json& r = methods[0]["resolution"];
+  if (r[0] != width || r[1] != height)
+    throw Error(quote(path.string()) + " covers a " + std::to_string(width) + "x" + std::to_string(height) +
+                    " grid, the models a " + r[0].dump() + "x" + r[1].dump() + " one",
+                "pass the clusters and responses the models were fitted to");
+}
+
 struct Figure {
   std::string src;
   std::string caption;
@@ -274,17 +295,19 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
   if (!extra.white.empty()) {
     // The sample fills most of the white capture: its 99.99th percentile is white, so that
     // the sample's own variation shows.
-    const exr::Image white = exr::read(extra.white);
+    const exr::Image white = read_finite(extra.white);
     s << figure({pics.png("white.png", render::preview_image(
                                            white, std::max(quantile(white.pixels, 0.9999), 1e-30))),
                  "the white capture (camera view, " + std::to_string(white.width) + " x " +
                      std::to_string(white.height) + " px; its 99.99th percentile shown white)",
-                 std::min(384, white.width * std::max(1, 384 / std::max(1, white.width))), false});
+                 384, false});
   }
   double albedo_white = 0;
   cv::Mat measured_albedo;
   if (!extra.responses.empty()) {
-    const exr::Image a = textures::albedo_map(*factor::load_model(extra.responses), {});
+    const auto responses = factor::load_model(extra.responses);
+    check_grid(methods, responses->info().width, responses->info().height, extra.responses);
+    const exr::Image a = textures::albedo_map(*responses, {});
     albedo_white = render::preview_white(a);
     measured_albedo = render::preview_image(a, albedo_white);
     s << figure({pics.png("albedo-measured.png", measured_albedo),
@@ -294,6 +317,7 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
   std::optional<factor::Clusters> clusters;
   if (!extra.clusters.empty()) {
     clusters = factor::read_clusters(extra.clusters);
+    check_grid(methods, clusters->width, clusters->height, extra.clusters);
     std::string legend;
     for (int c = 0; c < clusters->count; ++c)
       legend += "<span class=\"swatch\" style=\"background:" + css_colour(palette(std::size_t(c))) +
@@ -404,7 +428,7 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
     const fs::path map = m.evaluation.extension() == ".json"
                              ? m.evaluation.parent_path() / m.evaluation.stem()
                              : m.evaluation;
-    maps.push_back(exr::read(map));
+    maps.push_back(read_finite(map));
     all.insert(all.end(), maps.back().pixels.begin(), maps.back().pixels.end());
   }
   // One scale for every model's map, so they compare by colour: the 99th percentile of all.

@@ -170,6 +170,22 @@ assert len(set(Image.open('report/labels.png').convert('RGB').getdata())) >= 2"
   assert_output --partial "cut.h5"
   [[ ! -e report.json && ! -e report.html && ! -e report ]] || false
   [[ -z $(find . -name '.*.tmp-*') ]] || false
+  # Clusters of another sample's grid; a white capture holding NaN.
+  jq '.grid.width = 15 | .grid.height = 15 | .kernel_size = 5 | del(.presets)' \
+    "$materials/checker4.json" > small.json
+  rig-sim truth small.json -o small.h5 --quiet
+  cluster small.h5 --clusters 2 -o small-clusters.h5 --quiet
+  run sss-report --method nmf model-nmf.h5 eval.exr -o report.json --html report.html --clusters small-clusters.h5
+  assert_failure 1
+  assert_output --partial "covers a 15x15 grid, the models a 32x32 one"
+  OPENCV_IO_ENABLE_OPENEXR=1 /usr/bin/python3 -c "
+import cv2, numpy as np
+a = np.ones((8, 8, 3), np.float32); a[2, 3, 1] = np.nan
+cv2.imwrite('nan.exr', a)"
+  run sss-report --method nmf model-nmf.h5 eval.exr -o report.json --html report.html --white nan.exr
+  assert_failure 1
+  assert_output --partial "'nan.exr' holds a non-finite value"
+  [[ ! -e report.json && ! -e report.html && ! -e report ]] || false
   # Without relit previews (--no-relight) the page says so instead of showing a broken image.
   run sss-report --method nmf model-nmf.h5 eval.exr -o report.json --html report.html
   assert_success
