@@ -21,7 +21,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <string>
 #include <vector>
+
+#include "io/exr.h"
 
 namespace tl::acquire {
 
@@ -47,7 +50,25 @@ void demultiplex(int n, std::span<const float* const> measured, std::span<float*
 // The variance of each recovered value from the measurements' variances, as demultiplex()
 // combines them: var(x_i)[p] = (2 / (n + 1))^2 sum_j var(m_j)[p] (the same for every i, since
 // every coefficient is +-2 / (n + 1)). Writes `count` floats to `out`.
-void demultiplex_variance(int n, std::span<const float* const> variance, float* out, std::size_t count);
+void demultiplex_variance(int n, std::span<const float* const> variance, float* out,
+                          std::size_t count);
+
+// One group's captures demultiplexed image by image (the same size and channels; linear and
+// black-subtracted, as hdr-merge writes them without its black rule's zeroing).
+struct DemuxResult {
+  std::vector<exr::Image> offsets;  // n images in code column order, the first capture's attributes
+  exr::Image variance;              // each recovered value's variance (with a noise image)
+  std::size_t values = 0;           // pixel values recovered (pixels x channels x n)
+  std::size_t negative = 0;         // recovered values below -z sigma: light cannot be negative,
+                                    // so the captures disagree there (saturation, drift, motion)
+};
+
+// `noise` (optional, nullptr: none): the variance of one capture's value per pixel and channel
+// (e.g. calib/black.h5's, the noise floor), the same for every capture; with it, values below
+// -z sqrt(variance) are counted in `negative`. Throws tl::Error naming `what` when the group
+// has not n captures or they (or the noise image) differ in size or channels.
+DemuxResult demultiplex_images(int n, const std::vector<exr::Image>& captures,
+                               const exr::Image* noise, double z, const std::string& what);
 
 // The multiplex gain in noise of a group of n under equal, independent measurement noise:
 // sigma(single capture) / sigma(recovered) = (n + 1) / (2 sqrt(n)).

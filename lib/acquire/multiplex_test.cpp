@@ -37,8 +37,9 @@ TEST(SMatrix, RowsHoldHalfTheOffsetsAndOverlapByAQuarter) {
 }
 
 TEST(SMatrix, GroupsCoverTheOffsetsWithCodeSizes) {
-  EXPECT_EQ(group_sizes(1521, 63), (std::vector<int>{63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63,
-                                                       63, 63, 63, 63, 63, 63, 63, 63, 63, 7, 1, 1}));
+  EXPECT_EQ(group_sizes(1521, 63),
+            (std::vector<int>{63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 63,
+                              63, 63, 63, 63, 63, 63, 63, 63, 63, 63, 7,  1,  1}));
   EXPECT_EQ(group_sizes(10, 7), (std::vector<int>{7, 3}));
   EXPECT_EQ(group_sizes(5, 1), (std::vector<int>{1, 1, 1, 1, 1}));
   EXPECT_TRUE(group_sizes(0, 7).empty());
@@ -70,11 +71,13 @@ TEST(Demultiplex, RecoversTheSingleOffsetImagesExactly) {
     std::vector<std::vector<float>> out(images, std::vector<float>(pixels));
     std::vector<const float*> in_ptr;
     std::vector<float*> out_ptr;
-    for (int j = 0; j < n; ++j) in_ptr.push_back(m[std::size_t(j)].data()), out_ptr.push_back(out[std::size_t(j)].data());
+    for (int j = 0; j < n; ++j)
+      in_ptr.push_back(m[std::size_t(j)].data()), out_ptr.push_back(out[std::size_t(j)].data());
     demultiplex(n, in_ptr, out_ptr, pixels);
     for (int i = 0; i < n; ++i)
       for (std::size_t p = 0; p < pixels; ++p)
-        EXPECT_NEAR(out[std::size_t(i)][p], x[std::size_t(i)][p], 2e-7 * n) << "n " << n << " image " << i;
+        EXPECT_NEAR(out[std::size_t(i)][p], x[std::size_t(i)][p], 2e-7 * n)
+            << "n " << n << " image " << i;
   }
 }
 
@@ -93,7 +96,8 @@ TEST(Demultiplex, NoiseFallsByTheMultiplexGain) {
   std::vector<std::vector<float>> out(images, std::vector<float>(pixels));
   std::vector<const float*> in_ptr;
   std::vector<float*> out_ptr;
-  for (int j = 0; j < n; ++j) in_ptr.push_back(m[std::size_t(j)].data()), out_ptr.push_back(out[std::size_t(j)].data());
+  for (int j = 0; j < n; ++j)
+    in_ptr.push_back(m[std::size_t(j)].data()), out_ptr.push_back(out[std::size_t(j)].data());
   demultiplex(n, in_ptr, out_ptr, pixels);
   double sum2 = 0;
   for (const auto& img : out)
@@ -116,6 +120,57 @@ TEST(Demultiplex, AGroupTakesNImages) {
   std::vector<float*> out{a.data(), b.data()};
   EXPECT_THROW(demultiplex(3, in, out, 4), Error);
   EXPECT_THROW(demultiplex(2, in, out, 4), UsageError);
+}
+
+// A group of images: captures of known offsets come back, and captures that disagree (one
+// clipped as a saturated pixel would be) show as negative light beyond the noise.
+TEST(DemultiplexImages, RecoversImagesAndFlagsCapturesThatDisagree) {
+  const int n = 7;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0, 1);
+  std::vector<exr::Image> x;
+  for (int i = 0; i < n; ++i) {
+    exr::Image img(6, 5, 1);
+    for (float& v : img.pixels) v = u(rng);
+    x.push_back(img);
+  }
+  const auto s = s_matrix(n);
+  std::vector<exr::Image> m;
+  for (int j = 0; j < n; ++j) {
+    exr::Image img(6, 5, 1);
+    img.attributes["cfa"] = "RGGB";
+    for (int i = 0; i < n; ++i)
+      if (s[std::size_t(j) * n + i])
+        for (std::size_t p = 0; p < img.pixels.size(); ++p)
+          img.pixels[p] += x[std::size_t(i)].pixels[p];
+    m.push_back(img);
+  }
+  exr::Image noise(6, 5, 1);
+  for (float& v : noise.pixels) v = 1e-6f;  // sigma 1e-3 per capture
+  DemuxResult r = demultiplex_images(n, m, &noise, 5, "group 0");
+  ASSERT_EQ(r.offsets.size(), std::size_t(n));
+  for (int i = 0; i < n; ++i)
+    for (std::size_t p = 0; p < x[0].pixels.size(); ++p)
+      EXPECT_NEAR(r.offsets[std::size_t(i)].pixels[p], x[std::size_t(i)].pixels[p], 1e-5);
+  EXPECT_EQ(r.offsets[3].attributes.at("cfa"), "RGGB");
+  EXPECT_EQ(r.negative, 0u);
+  EXPECT_EQ(r.values, std::size_t(n) * 30);
+  EXPECT_NEAR(r.variance.pixels[0], 4.0 * n / 64 * 1e-6, 1e-12);
+  // Pixel 4 of capture 2 saturated: held at a third of its value. Some offsets go negative.
+  m[2].pixels[4] /= 3;
+  r = demultiplex_images(n, m, &noise, 5, "group 0");
+  EXPECT_GT(r.negative, 0u);
+}
+
+TEST(DemultiplexImages, CapturesOfAnotherSizeOrCountAreRefused) {
+  std::vector<exr::Image> m(3, exr::Image(4, 4, 1));
+  EXPECT_THROW(demultiplex_images(7, m, nullptr, 5, "group 1"), Error);
+  m[1] = exr::Image(4, 5, 1);
+  EXPECT_THROW(demultiplex_images(3, m, nullptr, 5, "group 1"), Error);
+  m[1] = exr::Image(4, 4, 1);
+  const exr::Image noise(4, 4, 3);
+  EXPECT_THROW(demultiplex_images(3, m, &noise, 5, "group 1"), Error);
+  EXPECT_NO_THROW(demultiplex_images(3, m, nullptr, 5, "group 1"));
 }
 
 }  // namespace
