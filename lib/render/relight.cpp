@@ -257,14 +257,15 @@ Comparison compare(const exr::Image& a, const exr::Image& b) {
   return c;
 }
 
+double quantile(std::vector<float> values, double q) {
+  if (values.empty()) return 0;
+  const std::size_t k = std::min(values.size() - 1, std::size_t(q * double(values.size())));
+  std::nth_element(values.begin(), values.begin() + std::ptrdiff_t(k), values.end());
+  return values[k];
+}
+
 double preview_white(const exr::Image& image) {
-  std::vector<float> v(image.pixels);
-  double white = 0;
-  if (!v.empty()) {
-    const std::size_t k = std::min(v.size() - 1, std::size_t(0.995 * double(v.size())));
-    std::nth_element(v.begin(), v.begin() + std::ptrdiff_t(k), v.end());
-    white = v[k];
-  }
+  const double white = quantile(image.pixels, 0.995);
   return white > 0 ? white : 1;
 }
 
@@ -282,13 +283,16 @@ cv::Mat preview_image(const exr::Image& image, double white) {
   return m;
 }
 
-void write_preview(const fs::path& path, const exr::Image& image, double white) {
-  const cv::Mat m = preview_image(image, white);
+void write_png(const fs::path& path, const cv::Mat& image) {
   std::vector<unsigned char> png;
-  if (!cv::imencode(".png", m, png))
+  if (!cv::imencode(".png", image, png))
     throw Error("OpenCV could not encode " + quote(path.string()) + " as PNG");
   io::write_file_atomic(path,
                         std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+}
+
+void write_preview(const fs::path& path, const exr::Image& image, double white) {
+  write_png(path, preview_image(image, white));
 }
 
 }  // namespace tl::render

@@ -15,6 +15,7 @@
 #include <cstddef>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include <opencv2/core.hpp>
 
@@ -82,5 +83,9 @@ void write_preview(const fs::path& path, const exr::Image& image, double white =
 cv::Mat preview_image(const exr::Image& image, double white = 0);
 // The image's 99.5th percentile value (1 for a black image): a preview's white.
 double preview_white(const exr::Image& image);
+// The value at fraction q (0..1) of `values` in sorted order: index min(n - 1, q n); 0 for none.
+double quantile(std::vector<float> values, double q);
+// An 8-bit image (grey or BGR) as a PNG file, written atomically (restat).
+void write_png(const fs::path& path, const cv::Mat& image);
 
 }  // namespace tl::render

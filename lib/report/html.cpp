@@ -4,7 +4,6 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
 #include <sstream>
@@ -74,32 +73,24 @@ std::string slug(const std::string& name) {
   return s.empty() ? "model" : s;
 }
 
-// The pictures, written into the staging folder, and their names in writing order.
+// The pictures, written into the staging folder; each call returns the page's link.
 class Pictures {
  public:
   Pictures(fs::path stage, std::string prefix)
       : stage_(std::move(stage)), prefix_(std::move(prefix)) {}
-  // Writes `m` (8-bit, 1 or 3 channels) as name; returns the page's link to it.
+  // Writes `m` (8-bit, 1 or 3 channels) as name.
   std::string png(const std::string& name, const cv::Mat& m) {
-    std::vector<unsigned char> bytes;
-    if (!cv::imencode(".png", m, bytes))
-      throw Error("OpenCV could not encode " + quote(name) + " as PNG");
-    io::write_file_atomic(
-        stage_ / name, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
-    names_.push_back(name);
+    render::write_png(stage_ / name, m);
     return prefix_ + "/" + name;
   }
   std::string copy(const std::string& name, const fs::path& from) {
     io::write_file_atomic(stage_ / name, io::read_file(from));
-    names_.push_back(name);
     return prefix_ + "/" + name;
   }
-  const std::vector<std::string>& names() const { return names_; }
 
  private:
   fs::path stage_;
   std::string prefix_;
-  std::vector<std::string> names_;
 };
 
 // A factor texture as its three channels side by side, in grey, each on its own scale (the
@@ -126,14 +117,6 @@ cv::Mat channel_strip(const exr::Image& image, bool* is_signed) {
     m.copyTo(strip(cv::Rect(c * (image.width + 1), 0, image.width, image.height)));
   }
   return strip;
-}
-
-// The value of `values` at fraction q of their sorted order (0 when there is none).
-double quantile(std::vector<float> values, double q) {
-  if (values.empty()) return 0;
-  const std::size_t k = std::min(values.size() - 1, std::size_t(q * double(values.size())));
-  std::nth_element(values.begin(), values.begin() + std::ptrdiff_t(k), values.end());
-  return values[k];
 }
 
 cv::Mat viridis(const exr::Image& map, double top) {
@@ -212,8 +195,9 @@ void check_grid(const io::Json& methods, int width, int height, const fs::path& 
   if (methods.empty()) return;
   const io::Json& r = methods[0]["resolution"];
   if (r[0] != width || r[1] != height)
-    throw Error(quote(path.string()) + " covers a " + std::to_string(width) + "x" + std::to_string(height) +
-                    " grid, the models a " + r[0].dump() + "x" + r[1].dump() + " one",
+    throw Error(quote(path.string()) + " covers a " + std::to_string(width) + "x" +
+                    std::to_string(height) + " grid, the models a " + r[0].dump() + "x" +
+                    r[1].dump() + " one",
                 "pass the clusters and responses the models were fitted to");
 }
 
@@ -296,11 +280,12 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
     // The sample fills most of the white capture: its 99.99th percentile is white, so that
     // the sample's own variation shows.
     const exr::Image white = read_finite(extra.white);
-    s << figure({pics.png("white.png", render::preview_image(
-                                           white, std::max(quantile(white.pixels, 0.9999), 1e-30))),
-                 "the white capture (camera view, " + std::to_string(white.width) + " x " +
-                     std::to_string(white.height) + " px; its 99.99th percentile shown white)",
-                 384, false});
+    s << figure(
+        {pics.png("white.png", render::preview_image(
+                                   white, std::max(render::quantile(white.pixels, 0.9999), 1e-30))),
+         "the white capture (camera view, " + std::to_string(white.width) + " x " +
+             std::to_string(white.height) + " px; its 99.99th percentile shown white)",
+         384, false});
   }
   double albedo_white = 0;
   cv::Mat measured_albedo;
@@ -425,14 +410,11 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
   std::vector<exr::Image> maps;
   std::vector<float> all;
   for (const auto& m : in.methods) {
-    const fs::path map = m.evaluation.extension() == ".json"
-                             ? m.evaluation.parent_path() / m.evaluation.stem()
-                             : m.evaluation;
-    maps.push_back(read_finite(map));
+    maps.push_back(read_finite(evaluation_map(m.evaluation)));
     all.insert(all.end(), maps.back().pixels.begin(), maps.back().pixels.end());
   }
   // One scale for every model's map, so they compare by colour: the 99th percentile of all.
-  const double top = std::max(quantile(all, 0.99), 1e-12);
+  const double top = std::max(render::quantile(all, 0.99), 1e-12);
   if (!in.methods.empty()) {
     cv::Mat ramp(1, 256, CV_8UC1);
     for (int i = 0; i < 256; ++i) ramp.at<std::uint8_t>(0, i) = std::uint8_t(i);
@@ -474,10 +456,8 @@ void write_html(const fs::path& html, const io::Json& report, const ReportInputs
 
     // Relit pairs: sss-eval's previews, listed in its manifest.
     if (!m["relight"].is_null()) {
-      const fs::path manifest =
-          mi.evaluation.extension() == ".json" ? mi.evaluation : io::manifest_path(mi.evaluation);
       std::map<std::string, fs::path> previews;
-      for (const auto& o : io::manifest_outputs(manifest, "evaluation"))
+      for (const auto& o : io::manifest_outputs(evaluation_manifest(mi.evaluation), "evaluation"))
         if (fs::path(o).extension() == ".png") previews[fs::path(o).filename().string()] = o;
       s << "<h3>" << esc(mi.name) << " relit</h3>\n";
       bool any = false;

@@ -20,8 +20,10 @@ bool drawable(double v, bool log) {
   return std::isfinite(v) && (!log || v > 0);
 }
 
-double to_axis(double v, bool log) {
-  return log ? std::log10(v) : v;
+// Where v lies between lo and hi along an axis, 0 at lo and 1 at hi (in decades on a log axis).
+double fraction(double v, double lo, double hi, bool log) {
+  const auto at = [log](double u) { return log ? std::log10(u) : u; };
+  return (at(v) - at(lo)) / (at(hi) - at(lo));
 }
 
 // 1, 2 or 5 times a power of ten: the linear tick step for about `count` ticks.
@@ -139,15 +141,9 @@ cv::Mat render(const Plot& p, int width, int height) {
 
   cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
   const cv::Rect area(78, 36, width - 78 - 18, height - 36 - 52);
-  const auto px = [&](double x) {
-    const double t = (to_axis(x, p.x.log) - to_axis(xa, p.x.log)) /
-                     (to_axis(xb, p.x.log) - to_axis(xa, p.x.log));
-    return area.x + t * area.width;
-  };
+  const auto px = [&](double x) { return area.x + fraction(x, xa, xb, p.x.log) * area.width; };
   const auto py = [&](double y) {
-    const double t = (to_axis(y, p.y.log) - to_axis(ya, p.y.log)) /
-                     (to_axis(yb, p.y.log) - to_axis(ya, p.y.log));
-    return area.y + area.height - t * area.height;
+    return area.y + area.height - fraction(y, ya, yb, p.y.log) * area.height;
   };
   const auto point = [&](double x, double y) {
     return cv::Point(static_cast<int>(std::lround(px(x))), static_cast<int>(std::lround(py(y))));

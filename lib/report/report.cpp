@@ -9,14 +9,15 @@
 
 namespace tl::reports {
 
-namespace {
-
-// A manifest of one of `kinds` ("evaluation"), given as the manifest or as the data file
-// beside which it lives.
-io::Json manifest_of(const fs::path& path, const std::string& kind) {
-  const fs::path m = path.extension() == ".json" ? path : io::manifest_path(path);
-  return io::read_manifest(m, kind);
+fs::path evaluation_manifest(const fs::path& evaluation) {
+  return evaluation.extension() == ".json" ? evaluation : io::manifest_path(evaluation);
 }
+
+fs::path evaluation_map(const fs::path& evaluation) {
+  return evaluation.extension() == ".json" ? evaluation.parent_path() / evaluation.stem() : evaluation;
+}
+
+namespace {
 
 // The manifest of a model file: any "model-*" kind.
 io::Json model_manifest(const fs::path& model) {
@@ -43,7 +44,7 @@ const io::Json& field(const io::Json& doc, const char* key, const fs::path& sour
 
 // The evaluation's stats, after checking it scored this very model file.
 io::Json evaluation_stats(const fs::path& eval, const fs::path& model, const std::string& model_hash) {
-  const io::Json doc = manifest_of(eval, "evaluation");
+  const io::Json doc = io::read_manifest(evaluation_manifest(eval), "evaluation");
   const io::Json& inputs = field(doc, "inputs", eval);
   if (!inputs.is_array() || inputs.empty() || !inputs[0].contains("hash"))
     throw Error(quote(eval.string()) + " does not name the model it scored", "re-run sss-eval");

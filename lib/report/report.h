@@ -25,6 +25,11 @@ namespace tl::reports {
 
 namespace fs = std::filesystem;
 
+// An evaluation is given as sss-eval's map (eval/nmf.exr) or as its manifest (eval/nmf.exr.json):
+// the manifest's and the map's paths of either.
+fs::path evaluation_manifest(const fs::path& evaluation);
+fs::path evaluation_map(const fs::path& evaluation);
+
 struct MethodInput {
   std::string name;           // e.g. "nmf", "svd-ga ID3"
   fs::path model;             // model-*.h5 (its manifest beside it)
