@@ -11,6 +11,19 @@
 namespace tl::acquire {
 namespace {
 
+using Images = std::vector<std::vector<float>>;
+
+// demultiplex() of a group held as vectors: the recovered images.
+Images demultiplex_all(int n, const Images& measured) {
+  Images out(measured.size(), std::vector<float>(measured.front().size()));
+  std::vector<const float*> in_ptr;
+  std::vector<float*> out_ptr;
+  for (std::size_t j = 0; j < measured.size(); ++j)
+    in_ptr.push_back(measured[j].data()), out_ptr.push_back(out[j].data());
+  demultiplex(n, in_ptr, out_ptr, measured.front().size());
+  return out;
+}
+
 TEST(SMatrix, SizesAreTwoToTheKMinusOne) {
   for (int n : {1, 3, 7, 15, 31, 63, 127, 255}) EXPECT_TRUE(is_s_matrix_size(n)) << n;
   for (int n : {0, 2, 4, 5, 6, 8, 9, 16, 62, 64, -1}) EXPECT_FALSE(is_s_matrix_size(n)) << n;
@@ -68,12 +81,7 @@ TEST(Demultiplex, RecoversTheSingleOffsetImagesExactly) {
       for (int i = 0; i < n; ++i)
         if (s[std::size_t(j) * n + i])
           for (std::size_t p = 0; p < pixels; ++p) m[std::size_t(j)][p] += x[std::size_t(i)][p];
-    std::vector<std::vector<float>> out(images, std::vector<float>(pixels));
-    std::vector<const float*> in_ptr;
-    std::vector<float*> out_ptr;
-    for (int j = 0; j < n; ++j)
-      in_ptr.push_back(m[std::size_t(j)].data()), out_ptr.push_back(out[std::size_t(j)].data());
-    demultiplex(n, in_ptr, out_ptr, pixels);
+    const Images out = demultiplex_all(n, m);
     for (int i = 0; i < n; ++i)
       for (std::size_t p = 0; p < pixels; ++p)
         EXPECT_NEAR(out[std::size_t(i)][p], x[std::size_t(i)][p], 2e-7 * n)
@@ -93,12 +101,7 @@ TEST(Demultiplex, NoiseFallsByTheMultiplexGain) {
   std::vector<std::vector<float>> m(images, std::vector<float>(pixels));
   for (auto& img : m)
     for (float& v : img) v = noise(rng);  // x = 0: the measurements are pure noise
-  std::vector<std::vector<float>> out(images, std::vector<float>(pixels));
-  std::vector<const float*> in_ptr;
-  std::vector<float*> out_ptr;
-  for (int j = 0; j < n; ++j)
-    in_ptr.push_back(m[std::size_t(j)].data()), out_ptr.push_back(out[std::size_t(j)].data());
-  demultiplex(n, in_ptr, out_ptr, pixels);
+  const Images out = demultiplex_all(n, m);
   double sum2 = 0;
   for (const auto& img : out)
     for (float v : img) sum2 += double(v) * v;
