@@ -3,6 +3,7 @@
 # with the sample in place:
 #
 #   cam-bracket       -> $(OUT)/raw/black-N.h5     $(BLACK_CAPTURES) captures of the black pattern
+#                        (EXPOSURE_PLAN=white: every grid bracket planned from calib/flat.exr)
 #   black-level       -> $(OUT)/calib/black.h5
 #   cam-bracket       -> $(OUT)/raw/grid-X-Y.h5    one bracket per grid pattern
 #   hdr-merge         -> $(OUT)/hdr/grid-X-Y.exr   black-subtracted, flat-fielded
@@ -35,7 +36,18 @@ include $(dir $(lastword $(MAKEFILE_LIST)))calibrate.mk
 GRID_SHORTEST ?= $(SHORTEST)
 GRID_LONGEST ?= $(LONGEST)
 GRID_EXPOSURES ?= $(EXPOSURES)
-grid_bracket_params = {"shortest": $(GRID_SHORTEST), "longest": $(GRID_LONGEST), "count": $(GRID_EXPOSURES), "settle": $(SETTLE), "seed": $(SEED)}
+# EXPOSURE_PLAN: fixed (the bracket above) or white (cam-bracket --white: the longest exposure
+# planned from the white's capture, calib/flat.exr, where the mean pixel under the set's
+# brightest grid pattern reaches FILL of the full scale, at most GRID_LONGEST; brighter
+# multiplexed patterns get shorter brackets, the black captures the same one).
+EXPOSURE_PLAN ?= fixed
+FILL ?= 0.5
+ifeq ($(EXPOSURE_PLAN),white)
+PLAN_WHITE := $(OUT)/calib/flat.exr
+else ifneq ($(EXPOSURE_PLAN),fixed)
+$(error EXPOSURE_PLAN is '$(EXPOSURE_PLAN)'; use fixed or white)
+endif
+grid_bracket_params = {"shortest": $(GRID_SHORTEST), "longest": $(GRID_LONGEST), "count": $(GRID_EXPOSURES), "settle": $(SETTLE), "seed": $(SEED)$(if $(PLAN_WHITE),$(comma) "fill": $(FILL))}
 # demux: the black rule on the recovered values (as hdr-merge's) and the negative-light check.
 DEMUX_CHECK_Z ?= 4
 demux_params = {"confidence": $(CONFIDENCE), "check-z": $(DEMUX_CHECK_Z), "min-flat": $(MIN_FLAT)}
@@ -87,20 +99,20 @@ $(error MULTIPLEX is '$(MULTIPLEX)'; use none or hadamard)
 endif
 GRID_RAW := $(foreach p,$(CAPTURE_IDS),$(OUT)/raw/$(p).h5)
 GRID_RGB := $(foreach p,$(GRID_IDS),$(OUT)/rgb/$(p).exr)
-GRID_BRACKET_DEPS := $(RIG) $(PATTERNS) $(PARAMS)/grid_bracket.json $(BIN)/cam-bracket
+GRID_BRACKET_DEPS := $(RIG) $(PATTERNS) $(PARAMS)/grid_bracket.json $(BIN)/cam-bracket $(PLAN_WHITE)
 
 # The sample's black with the grid captures' bracket: the black rule compares them with its
 # variance, which depends on the exposures.
 $(BLACK_RAW): $(OUT)/raw/black-%.h5: $(OUT)/patterns/black.png $(GRID_BRACKET_DEPS) $(TRUTH)
 	@mkdir -p $(@D)
 	$(CAM_BRACKET) --params $(PARAMS)/grid_bracket.json --rig $(RIG) --patterns $(PATTERNS) \
-	  --pattern black --capture $* $(SAMPLE_SCENE) -o $@ --overwrite --quiet
+	  --pattern black --capture $* $(SAMPLE_SCENE) $(if $(PLAN_WHITE),--white $(PLAN_WHITE)) -o $@ --overwrite --quiet
 	@touch $@
 
 $(GRID_RAW): $(OUT)/raw/%.h5: $(OUT)/patterns/%.png $(GRID_BRACKET_DEPS) $(TRUTH)
 	@mkdir -p $(@D)
 	$(CAM_BRACKET) --params $(PARAMS)/grid_bracket.json --rig $(RIG) --patterns $(PATTERNS) \
-	  --pattern $* $(SAMPLE_SCENE) -o $@ --overwrite --quiet
+	  --pattern $* $(SAMPLE_SCENE) $(if $(PLAN_WHITE),--white $(PLAN_WHITE)) -o $@ --overwrite --quiet
 	@touch $@
 
 # The sample's black level: the background light it scatters differs from the cover's.

@@ -51,6 +51,36 @@ struct BracketOptions {
 // an exposure that is not a whole multiple of the period, or an empty plan.
 std::vector<double> plan_exposures(const BracketOptions& opt, double refresh_hz);
 
+// The exposure plan from the white: the longest exposure of a pattern's bracket from the
+// white pattern's capture and the share of the ROI the pattern lights (lit_fraction()).
+//
+// By linearity, a pattern lighting a share f of the ROI gives the sample's pixels under the
+// ROI a mean rate of f times the white's rate there. The plan ends the bracket where that
+// mean reaches `fill` of the full scale: brighter pixels (the lit points and their
+// neighbourhood) are measured by the shorter exposures, dimmer ones (the tails) get the
+// longest exposure that still leaves most of the image unsaturated, and a longer one would
+// only add saturated samples and capture time. A pattern lighting more of the ROI (a
+// multiplexed one) gets a shorter bracket. The white's rate is taken on the cover (calibration):
+// a sample scatters back no more than the white cover, so the plan errs towards shorter.
+struct ExposurePlan {
+  double white_rate = 0;    // DN/s: the median of the white's lit pixels (white_reference_rate)
+  double lit_fraction = 0;  // of the ROI
+  double full_scale = 0;    // DN: 2^bit_depth - 1
+  double longest_s = 0;     // fill * full_scale / (lit_fraction * white_rate), within the bounds
+  bool capped = false;      // the plan asked for more than `longest_cap_s`
+};
+
+// The white's typical lit pixel, DN/s: the median of the finite pixels above half the 99.5th
+// percentile (the projector's footprint, without hot pixels or the unlit border). Throws
+// tl::Error when no pixel is positive.
+double white_reference_rate(const std::vector<float>& white_rate);
+
+// The plan for `lit_fraction` (0, 1] with a white of `white_rate` DN/s on a `bit_depth`-bit
+// sensor, `fill` in (0, 1], between `shortest_s` and `longest_cap_s`. Throws tl::UsageError
+// for values out of range.
+ExposurePlan plan_longest(double white_rate, double lit_fraction, int bit_depth, double fill,
+                          double shortest_s, double longest_cap_s);
+
 // Captures the bracket of `pattern` (shown on `projector` as is; `pattern_id` is recorded).
 // [in]  camera: configured (pixel format, ROI); its exposure is changed.
 // [out] RawBracket with one whole frame per planned exposure, in plan order; `retries` counts

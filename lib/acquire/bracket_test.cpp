@@ -137,6 +137,40 @@ TEST(PlanExposures, RejectsBadOptions) {
   EXPECT_NE(why.find("longer than the longest"), std::string::npos) << why;
 }
 
+TEST(ExposurePlan, WhiteRateIsTheMedianOfTheLitFootprint) {
+  // 600 lit pixels around 1000 DN/s, 400 unlit, a hot pixel and a NaN.
+  std::vector<float> w;
+  for (int i = 0; i < 600; ++i) w.push_back(900.0f + i / 3.0f);
+  for (int i = 0; i < 400; ++i) w.push_back(i % 2 ? 2.0f : -1.0f);
+  w.push_back(1e6f);
+  w.push_back(std::nanf(""));
+  EXPECT_NEAR(white_reference_rate(w), 1000.0, 1.0);
+  EXPECT_THROW(white_reference_rate(std::vector<float>(10, 0.0f)), Error);
+}
+
+TEST(ExposurePlan, MeanPixelOfThePatternReachesTheFill) {
+  // 10 bits, a 16000 DN/s white, one pixel in 225 lit: the mean pixel gives 71 DN/s, and half
+  // of 1023 DN takes 7.2 s, past the 2 s cap.
+  ExposurePlan p = plan_longest(16000, 1.0 / 225, 10, 0.5, 1.0 / 30, 2.0);
+  EXPECT_EQ(p.full_scale, 1023);
+  EXPECT_TRUE(p.capped);
+  EXPECT_EQ(p.longest_s, 2.0);
+  // Eight offsets of 225 lit (a code of 15): 0.9 s.
+  p = plan_longest(16000, 8.0 / 225, 10, 0.5, 1.0 / 30, 2.0);
+  EXPECT_FALSE(p.capped);
+  EXPECT_NEAR(p.longest_s, 0.5 * 1023 / (8.0 / 225 * 16000), 1e-12);
+  EXPECT_NEAR(p.lit_fraction * p.white_rate * p.longest_s, 0.5 * p.full_scale, 1e-9);
+  // Twice the light, half the exposure; never below the shortest.
+  EXPECT_NEAR(plan_longest(32000, 8.0 / 225, 10, 0.5, 1.0 / 30, 2.0).longest_s, p.longest_s / 2,
+              1e-12);
+  EXPECT_EQ(plan_longest(16000, 1.0, 10, 0.5, 1.0 / 30, 2.0).longest_s, 1.0 / 30);
+  EXPECT_THROW(plan_longest(16000, 0, 10, 0.5, 0, 2), UsageError);
+  EXPECT_THROW(plan_longest(16000, 0.1, 10, 0, 0, 2), UsageError);
+  EXPECT_THROW(plan_longest(16000, 0.1, 10, 1.5, 0, 2), UsageError);
+  EXPECT_THROW(plan_longest(std::nan(""), 0.1, 10, 0.5, 0, 2), UsageError);
+  EXPECT_THROW(plan_longest(16000, 0.1, 10, 0.5, 3, 2), UsageError);
+}
+
 TEST(CaptureBracket, ShowsThePatternThenGrabsOneFramePerExposure) {
   ScriptedCamera cam;
   RecordingProjector proj(30);

@@ -208,6 +208,41 @@ PatternSet plan_patterns(const PatternOptions& opt) {
   return set;
 }
 
+double lit_fraction(const PatternSet& set, const Pattern& p) {
+  const double area = double(set.roi.w) * set.roi.h;
+  switch (p.kind) {
+    case PatternKind::kBlack:
+      return 0;
+    case PatternKind::kWhite:
+      return 1;
+    case PatternKind::kGrid:
+      return double(p.count_x) * p.count_y / area;
+    case PatternKind::kMux: {
+      double lit = 0;
+      for (const std::string& id : p.lit) {
+        const Pattern& g = set.find(id);
+        lit += double(g.count_x) * g.count_y;
+      }
+      return lit / area;
+    }
+    case PatternKind::kDots:
+      break;
+  }
+  throw Error("pattern " + quote(p.id) + " lights dots, not a share of the ROI",
+              "plan exposures for a grid or multiplexed pattern");
+}
+
+double brightest_capture_fraction(const PatternSet& set) {
+  double best = 0;
+  for (const Pattern& p : set.patterns)
+    if ((p.kind == PatternKind::kGrid || p.kind == PatternKind::kMux) && p.shown)
+      best = std::max(best, lit_fraction(set, p));
+  if (!(best > 0))
+    throw Error("the pattern set shows no grid or multiplexed pattern",
+                "plan exposures from a set proj-pattern wrote with a grid");
+  return best;
+}
+
 cv::Mat render_pattern(const PatternSet& set, const Pattern& p) {
   const int type = set.bit_depth == 16 ? CV_16UC1 : CV_8UC1;
   const double white = set.white_level();

@@ -97,6 +97,14 @@ struct PatternSet {
   const Pattern& find(const std::string& id) const;  // throws tl::Error when absent
 };
 
+// The share of the ROI's pixels a pattern lights: a grid pattern's lattice, a mux pattern's
+// lattices together, 0 for black, 1 for white (it lights the whole projector, the ROI with it).
+// Throws tl::Error for dots patterns, which light beyond the ROI (the dot ROI).
+double lit_fraction(const PatternSet& set, const Pattern& p);
+// The largest lit_fraction() among the grid captures the set shows: its grid patterns, or the
+// mux patterns of a multiplexed set. The exposure plan (acquire/bracket.h) is made for it.
+double brightest_capture_fraction(const PatternSet& set);
+
 // Decides every pattern. Throws tl::UsageError when !opt.IsValid().
 PatternSet plan_patterns(const PatternOptions& opt);
 

@@ -223,6 +223,31 @@ TEST(MultiplexedPatterns, LeftoverOffsetsGoIntoSmallerCodes) {
   EXPECT_EQ(sizes, (std::vector<int>{15, 15, 15, 3, 1}));  // 49 = 3 * 15 + 3 + 1
 }
 
+TEST(LitFraction, CountsTheLitPixelsOfTheRenderedPatternOverTheRoi) {
+  for (const PatternSet& set : {plan_patterns(small()), plan_patterns(multiplexed(7))}) {
+    const double area = double(set.roi.w) * set.roi.h;
+    double brightest = 0;
+    for (const Pattern& p : set.patterns) {
+      if (p.kind == PatternKind::kDots) {
+        EXPECT_THROW(lit_fraction(set, p), Error);
+        continue;
+      }
+      const double lit = cv::countNonZero(render_pattern(set, p));
+      if (p.kind == PatternKind::kWhite)
+        EXPECT_EQ(lit_fraction(set, p), 1.0);  // the whole projector, the ROI with it
+      else
+        EXPECT_DOUBLE_EQ(lit_fraction(set, p), lit / area) << p.id;
+      if ((p.kind == PatternKind::kGrid || p.kind == PatternKind::kMux) && p.shown)
+        brightest = std::max(brightest, lit / area);
+    }
+    EXPECT_DOUBLE_EQ(brightest_capture_fraction(set), brightest);
+  }
+  // A code of 7 lights 4 offsets: about four times the grid's 1/49.
+  EXPECT_NEAR(brightest_capture_fraction(plan_patterns(multiplexed(7))) /
+                  brightest_capture_fraction(plan_patterns(small())),
+              4.0, 0.3);
+}
+
 TEST(MultiplexedPatterns, RoundTripsThroughJsonAndIsChecked) {
   const PatternSet set = plan_patterns(multiplexed(7));
   io::Json j;

@@ -123,6 +123,82 @@ assert abs(m['capture_s'] - want) < 1e-6, (m['capture_s'], want)"
   assert_failure
 }
 
+# The white on the cover, black-subtracted (as calib/flat.exr): two black captures make the
+# black level.
+cover_white() {
+  for n in 1 2; do
+    cam-bracket --rig "$rigs/small.json" --patterns "$1" --pattern black --capture $n \
+      --scene cover -o black-$n.h5 -q
+  done
+  black-level black-1.h5 black-2.h5 -o black.h5 -q
+  cam-bracket --rig "$rigs/small.json" --patterns "$1" --pattern white --scene cover -o white.h5 -q
+  hdr-merge white.h5 --black black.h5 -o flat.exr -q
+}
+
+@test "virtual rig: --white plans the bracket for the set's brightest pattern" {
+  proj-pattern --projector 256x192 --roi 96,64,32,32 --dot-roi 0,0,256,192 --spacing 15 \
+    --dot-spacing 24 --multiplex hadamard --group 15 -o m -q
+  cover_white m/patterns.json
+  rig-sim truth "$materials/checker4.json" --origin 96,64 -o truth.h5 -q
+  run cam-bracket --rig "$rigs/small.json" --patterns m/patterns.json --pattern mux-000-03 \
+    --scene sample --truth truth.h5 --white flat.exr -o mux.h5
+  assert_success
+  validate mux.h5.json
+  cam-bracket --rig "$rigs/small.json" --patterns m/patterns.json --pattern black \
+    --scene sample --truth truth.h5 --white flat.exr -o sample-black.h5 -q
+  cam-bracket --rig "$rigs/small.json" --patterns m/patterns.json --pattern mux-000-03 \
+    --scene sample --truth truth.h5 --white flat.exr --fill 0.25 -o quarter.h5 -q
+  run /usr/bin/python3 -c "
+import json
+m, b, q = (json.load(open(f + '.h5.json')) for f in ('mux', 'sample-black', 'quarter'))
+p = m['plan']
+# 43 of the ROI's 1024 pixels lit by the brightest code row; the mean pixel at half of 1023 DN.
+assert abs(p['lit_fraction'] - 43 / 1024) < 1e-12, p
+assert 14000 < p['white_rate'] < 19000 and p['full_scale'] == 1023 and not p['capped'], p
+want = 0.5 * 1023 / (p['lit_fraction'] * p['white_rate'])
+assert abs(p['longest_s'] - want) < 1e-9, (p, want)
+e = m['exposure_s']
+assert abs(e[-1] - int(want * 30) / 30) < 1e-5 and len(e) < 7, e
+# The black captures share the bracket; a lower fill shortens it.
+assert b['exposure_s'] == e, (b['exposure_s'], e)
+assert q['exposure_s'][-1] < e[-1] and abs(q['plan']['longest_s'] - want / 2) < 1e-9, q['exposure_s']
+assert any(i['path'].endswith('flat.exr') for i in m['inputs'])"
+  assert_success
+  # One offset per pattern: the plan asks for more than --longest and is capped.
+  make_patterns
+  cam-bracket --rig "$rigs/small.json" --patterns p/patterns.json --pattern grid-03-04 \
+    --scene sample --truth truth.h5 --white flat.exr -o grid.h5 -q
+  [[ $(jq -r '.plan.capped' grid.h5.json) == true ]] || false
+  [[ $(jq -r '.exposure_s | length' grid.h5.json) == 7 ]] || false
+}
+
+# bats test_tags=bad-input
+@test "bad input: a white that cannot plan, --fill without --white or out of range" {
+  make_patterns
+  cover_white p/patterns.json
+  args=(--rig "$rigs/small.json" --patterns p/patterns.json --pattern grid-03-04 -o r.h5)
+  run cam-bracket "${args[@]}" --fill 0.3
+  assert_failure 2
+  assert_output --partial "cam-bracket: error: --fill applies to a bracket planned from --white"
+  for f in 0 1.5 nan; do
+    run cam-bracket "${args[@]}" --white flat.exr --fill $f
+    assert_failure 2
+    assert_output --partial "fill"
+  done
+  hdr-merge white.h5 -o unblacked.exr -q
+  run cam-bracket "${args[@]}" --white unblacked.exr
+  assert_failure 1
+  assert_output --partial "is not black-subtracted"
+  head -c 3000 flat.exr > cut.exr
+  run cam-bracket "${args[@]}" --white cut.exr
+  assert_failure 1
+  assert_output --partial "cut.exr"
+  run cam-bracket "${args[@]}" --white missing.exr
+  assert_failure
+  assert_output --partial "missing.exr"
+  assert_not_exist r.h5
+}
+
 # bats test_tags=bad-input
 @test "bad input: unknown pattern, wrong projector size, bad rig, --scene on hardware" {
   make_patterns

@@ -68,6 +68,33 @@ demux_args() {
   assert_success
 }
 
+@test "EXPOSURE_PLAN=white plans the brackets from the white and re-runs the captures" {
+  fixed=$(jq -s 'map(.capture_s) | add' out/raw/mux-*.h5.json)
+  run make "${recipe[@]}" EXPOSURE_PLAN=white -j2
+  assert_success
+  # Every capture of the sample again (25 codes, 8 blacks), the calibration kept.
+  [[ $(grep -c "bin/cam-bracket" <<< "$output") == 33 ]] || false
+  # A code row of 15 lights 8 of the 25 offsets: 32% of the ROI, so the mean pixel reaches half
+  # the full scale of the white's ~16400 DN/s in 0.097 s: two exposures, the blacks the same.
+  jq -c .plan out/raw/mux-000-00.h5.json >&3
+  [[ $(jq -r .plan.lit_fraction out/raw/mux-000-00.h5.json) == 0.32 ]] || false
+  [[ $(jq -c .exposure_s out/raw/mux-000-00.h5.json) == "$(jq -c .exposure_s out/raw/black-1.h5.json)" ]] || false
+  [[ $(jq -r '.exposure_s | length' out/raw/mux-000-00.h5.json) == 2 ]] || false
+  planned=$(jq -s 'map(.capture_s) | add' out/raw/mux-*.h5.json)
+  echo "capture time: fixed $fixed s, planned $planned s" >&3
+  at_most "$(/usr/bin/python3 -c "print($planned * 10)")" "$fixed"
+  # The price at this density (measured: median 20%, p95 27%, against 3.8% and 5.5% fixed).
+  jq -c .error out/responses-error.json >&3
+  at_most "$(json out/responses-error.json '.error.median')" 0.30
+  at_most "$(json out/responses-error.json '.error.p95')" 0.40
+  at_most "$(json out/demux/demux.json '.stats.negative_fraction')" 0.01
+  run make -q "${recipe[@]}" EXPOSURE_PLAN=white
+  assert_success
+  run make -n "${recipe[@]}" EXPOSURE_PLAN=auto
+  assert_failure
+  assert_output --partial "EXPOSURE_PLAN is 'auto'; use fixed or white"
+}
+
 @test "demux is deterministic and keeps unchanged mosaics" {
   demux_args
   run demux "${args[@]}" --variance -o again

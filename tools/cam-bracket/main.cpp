@@ -1,6 +1,7 @@
 // cam-bracket: shows one projector pattern and captures an exposure bracket of raw frames.
 #include <chrono>
 #include <filesystem>
+#include <optional>
 
 #include "acquire/aravis_camera.h"
 #include "acquire/bracket.h"
@@ -8,6 +9,7 @@
 #include "acquire/projectors.h"
 #include "acquire/raw.h"
 #include "cli/tool.h"
+#include "hdr/mosaic.h"
 #include "io/atomic.h"
 #include "io/manifest.h"
 #include "sim/rig.h"
@@ -25,7 +27,10 @@ const char* kExamples =
     "      --pattern grid-03-07 --scene sample -o raw/grid-03-07.h5\n"
     "  cam-bracket --rig lab.json --patterns patterns/patterns.json --pattern black \\\n"
     "      --capture 17 -o raw/black-017.h5      (one of ~100 black captures)\n"
-    "  cam-bracket --rig lab.json ... --no-packet-socket --retries 10   (a GigE camera)\n";
+    "  cam-bracket --rig lab.json ... --no-packet-socket --retries 10   (a GigE camera)\n"
+    "  cam-bracket --rig lab.json --patterns patterns/patterns.json --pattern mux-000-03 \\\n"
+    "      --white calib/flat.exr --fill 0.5 -o raw/mux-000-03.h5\n"
+    "      (the longest exposure planned from the white: shorter for brighter patterns)\n";
 
 // One noise stream per (seed, pattern, capture): repeated captures of one pattern (the ~100
 // black frames) must not share their noise.
@@ -87,6 +92,32 @@ RigDevices open_rig_devices(const sim::RigOptions& rig, std::uint64_t seed,
   return d;
 }
 
+// The bracket's longest exposure planned from the white's capture (acquire::plan_longest) for
+// the set's brightest grid capture, so that every capture of the set shares one bracket.
+acquire::ExposurePlan plan_from_white(const fs::path& white, const acquire::PatternSet& set,
+                                      const acquire::Camera& camera, double fill,
+                                      const acquire::BracketOptions& b, double projector_hz) {
+  hdr::MosaicInfo info;
+  const hdr::HdrImage w = hdr::read_mosaic(white, &info);
+  const std::string name = quote(white.string());
+  if (!info.black_subtracted)
+    throw Error(name + " is not black-subtracted",
+                "plan from the white's capture merged with --black (calib/flat.exr)");
+  const Size res = camera.resolution();
+  if (w.width != res.w || w.height != res.h)
+    throw Error(name + " is " + std::to_string(w.width) + "x" + std::to_string(w.height) +
+                    " but the camera captures " + to_string(res),
+                "plan from a white captured by this camera in this mode");
+  if (info.sensor.bit_depth != 0 && info.sensor.bit_depth != camera.bit_depth())
+    throw Error(name + " was captured at " + std::to_string(info.sensor.bit_depth) +
+                    " bits, the camera gives " + std::to_string(camera.bit_depth()),
+                "plan from a white captured by this camera in this mode");
+  const double hz = b.refresh_hz > 0 ? b.refresh_hz : projector_hz;
+  return acquire::plan_longest(acquire::white_reference_rate(w.pixels),
+                               acquire::brightest_capture_fraction(set), camera.bit_depth(), fill,
+                               std::max(b.shortest_s, 1.0 / hz), b.longest_s);
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -124,6 +155,16 @@ int main(int argc, char** argv) {
   tool.option("--shortest", b.shortest_s, "Shortest exposure, s (0: one refresh period)");
   tool.option("--longest", b.longest_s, "Longest exposure, s (rounded down to whole periods)");
   tool.option("--count", b.count, "Exposures spaced evenly in log (0: doubling)", 0, 64);
+  fs::path white;
+  double fill = 0.5;
+  tool.option("--white", white,
+              "Plan the longest exposure from this capture of the white pattern (hdr/1, "
+              "black-subtracted: calib/flat.exr): where the mean pixel under the set's brightest "
+              "grid or multiplexed pattern reaches --fill of the full scale, at most --longest. "
+              "Every capture of the set, black included, gets the same bracket");
+  CLI::Option* fill_option = tool.option("--fill", fill,
+              "With --white: the share of the full scale the brightest pattern's mean pixel "
+              "reaches at the longest exposure");
   tool.option("--refresh-hz", b.refresh_hz,
               "Refresh rate exposures are multiples of (0: the "
               "projector's)");
@@ -140,8 +181,11 @@ int main(int argc, char** argv) {
   return tool.run(argc, argv, [&] {
     const auto start = std::chrono::steady_clock::now();
     const fs::path out = tool.standard().output;
-    io::check_output(out, tool.standard().overwrite, {rig_path, patterns_path, truth});
-    io::check_output(io::manifest_path(out), true, {rig_path, patterns_path, truth});
+    io::check_output(out, tool.standard().overwrite, {rig_path, patterns_path, truth, white});
+    io::check_output(io::manifest_path(out), true, {rig_path, patterns_path, truth, white});
+    if (white.empty() && fill_option->count())
+      throw UsageError("--fill applies to a bracket planned from --white",
+                       "give --white calib/flat.exr, or leave --fill out");
     if (std::string why; !b.IsValid(&why)) throw UsageError(why);
     arv.roi = camera_roi;
     arv.packet_socket = !no_packet_socket;
@@ -160,6 +204,11 @@ int main(int argc, char** argv) {
                        "for real hardware, put the white cover on or take it off by hand");
     if (!truth.empty()) dev.virtual_rig->set_responses(truth);
     if (!scene.empty()) dev.virtual_rig->set_scene(sim::parse_scene_kind(scene));
+    std::optional<acquire::ExposurePlan> plan;
+    if (!white.empty()) {
+      plan = plan_from_white(white, set, *dev.camera, fill, b, dev.projector->refresh_hz());
+      b.longest_s = plan->longest_s;
+    }
     const acquire::RawBracket bracket = acquire::capture_bracket(*dev.camera, *dev.projector, image,
                                                                  pattern_id, b, tool.progress());
     acquire::write_raw(out, bracket);
@@ -168,6 +217,15 @@ int main(int argc, char** argv) {
     m.add_input(rig_path);
     m.add_input(patterns_path);
     m.add_input(patterns_path.parent_path() / pattern.file());
+    if (plan) {
+      m.add_input(white);
+      m["plan"] = {{"white_rate", plan->white_rate},
+                   {"lit_fraction", plan->lit_fraction},
+                   {"full_scale", plan->full_scale},
+                   {"fill", fill},
+                   {"longest_s", plan->longest_s},
+                   {"capped", plan->capped}};
+    }
     if (dev.virtual_rig && dev.virtual_rig->scene() == sim::SceneKind::kSample)
       m.add_input(dev.virtual_rig->options().scene.responses);
     m.add_output(
