@@ -6,7 +6,7 @@
 # rig spent (cam-bracket's capture_s: settle, exposures, readouts) on the grid captures.
 # Writes OUT/study.json; scripts/multiplex-study.py turns it into docs/multiplex.md.
 #
-#   scripts/multiplex-study.sh [OUT] [JOBS]   (default out/multiplex, 2; about 40 minutes on 2 cores)
+#   scripts/multiplex-study.sh [OUT] [JOBS]   (default out/multiplex, 2; about 50 minutes on 2 cores)
 #
 # Every case's files stay in OUT/<case>; a re-run redoes only what is missing.
 set -euo pipefail
@@ -32,26 +32,30 @@ declare -A RIGS=(
   [small]="256x192|112,80,32,32|0,0,256,192|32|4"
   [fine]="104x80|36,24,32,32|0,0,104,80|16|2"
 )
-# case: multiplex | group | longest grid exposure (s; the bracket doubles from 1/30 s)
+# case: multiplex | group | longest grid exposure (s; the bracket doubles from 1/30 s) | plan
+# (fixed: that bracket; white: EXPOSURE_PLAN=white, its longest at most that, FILL 0.5)
 CASES=(
-  "none|15|2"
-  "none|15|0.5"
-  "none|15|0.134"
-  "hadamard|15|2"
-  "hadamard|15|0.5"
-  "hadamard|15|0.134"
-  "hadamard|3|2"
+  "none|15|2|fixed"
+  "none|15|0.5|fixed"
+  "none|15|0.134|fixed"
+  "hadamard|15|2|fixed"
+  "hadamard|15|0.5|fixed"
+  "hadamard|15|0.134|fixed"
+  "hadamard|3|2|fixed"
+  "hadamard|15|2|white"
+  "hadamard|3|2|white"
 )
 
 run_case() {
-  local material=$1 rig=$2 mode=$3 group=$4 longest=$5
+  local material=$1 rig=$2 mode=$3 group=$4 longest=$5 plan=$6
   IFS='|' read -r projector roi dot_roi dot_spacing dot_shifts <<< "${RIGS[$rig]}"
   local name="$material-$rig-$mode-$group-$longest"
+  [[ $plan == fixed ]] || name+="-$plan"
   make -s -f "$ROOT/pipelines/sim.mk" OUT="$OUT/$name" BIN="$BIN" \
     MATERIAL="$ROOT/examples/materials/$material.json" PRESET=small RIG="$OUT/rig-$rig.json" \
     PROJECTOR="$projector" ROI="$roi" DOT_ROI="$dot_roi" DOT_SPACING="$dot_spacing" \
     DOT_SHIFTS="$dot_shifts" SPACING=15 KERNEL=15 BLACK_CAPTURES=16 SETTLE=0.1 \
-    MULTIPLEX="$mode" GROUP="$group" GRID_LONGEST="$longest" \
+    MULTIPLEX="$mode" GROUP="$group" GRID_LONGEST="$longest" EXPOSURE_PLAN="$plan" FILL=0.5 \
     "$OUT/$name/responses-error.json" > "$OUT/$name.log" 2>&1 \
     || { echo "multiplex-study: error: case $name failed; see $OUT/$name.log" >&2; return 1; }
   echo "$name"
@@ -64,8 +68,8 @@ list=()
 for material in marble checker4; do
   for rig in small fine; do
     for c in "${CASES[@]}"; do
-      IFS='|' read -r mode group longest <<< "$c"
-      list+=("$material $rig $mode $group $longest")
+      IFS='|' read -r mode group longest plan <<< "$c"
+      list+=("$material $rig $mode $group $longest $plan")
     done
   done
 done
@@ -80,14 +84,15 @@ import glob, json, os, sys
 out, cases = sys.argv[1], sys.argv[2:]
 rows = []
 for c in cases:
-    material, rig, mode, group, longest = c.split()
-    d = os.path.join(out, f"{material}-{rig}-{mode}-{group}-{longest}")
+    material, rig, mode, group, longest, plan = c.split()
+    d = os.path.join(out, f"{material}-{rig}-{mode}-{group}-{longest}" + ("" if plan == "fixed" else "-" + plan))
     err = json.load(open(os.path.join(d, "responses-error.json")))["error"]
     prefix = "mux" if mode == "hadamard" else "grid"
     raws = sorted(glob.glob(os.path.join(d, "raw", prefix + "-*.h5.json")))
     caps = [json.load(open(p)) for p in raws]
     row = {"material": material, "rig": rig, "multiplex": mode, "group": int(group),
-           "longest_s": float(longest), "captures": len(caps),
+           "longest_s": float(longest), "longest_exposure_s": caps[0]["exposure_s"][-1],
+           "plan": plan, "captures": len(caps),
            "exposures": len(caps[0]["exposure_s"]),
            "capture_s": sum(m["capture_s"] for m in caps),
            "error": err,
