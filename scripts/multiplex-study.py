@@ -16,10 +16,17 @@ def pct(x):
     return f"{100 * x:.1f}%"
 
 
+def planned(r):
+    return r.get("plan", "fixed") == "white"
+
+
 def case_name(r):
-    if r["multiplex"] == "none":
-        return "none"
-    return f"hadamard, n = {r['group']}"
+    name = "none" if r["multiplex"] == "none" else f"hadamard, n = {r['group']}"
+    return name + (", planned" if planned(r) else "")
+
+
+def longest(r):
+    return r.get("longest_exposure_s", r["longest_s"])
 
 
 def main():
@@ -54,6 +61,9 @@ def main():
     w("- Brackets double from 1/30 s to the longest exposure (`GRID_LONGEST`: 2 s, 0.5 s, 0.134 s:")
     w("  7, 5 and 3 exposures); capture time is what the rig spent on the grid captures (the sum of")
     w("  cam-bracket's `capture_s`: settle, exposures, 0.01 s readout each), not the tools' run time.")
+    w("- `planned`: `EXPOSURE_PLAN=white` (cam-bracket --white, FILL 0.5): the bracket ends where the")
+    w("  mean pixel under the set's brightest pattern reaches half the full scale by the white's")
+    w("  capture, at most 2 s; every capture of the scene, the blacks too, gets that bracket.")
     w("- Errors against the truth (rig-sim responses-error): the per-response relative error")
     w("  ||R - T|| / ||T|| (median, p95) and the same over the kernel entries beyond K / 4 of the")
     w("  centre (the tail: median, p95). `negative`: demux's share of recovered values below -4 sigma")
@@ -77,12 +87,13 @@ def main():
         for r in rs:
             e = r["error"]
             neg = f"{100 * r['demux']['negative_fraction']:.3f}%" if "demux" in r else ""
-            w(f"| {case_name(r)} | {r['longest_s']:g} s | {r['exposures']} | {r['captures']} | "
+            w(f"| {case_name(r)} | {longest(r):.3g} s | {r['exposures']} | {r['captures']} | "
               f"{r['capture_s']:.0f} s | {pct(e['median'])} | {pct(e['p95'])} | "
               f"{pct(e['tail_median'])} | {pct(e['tail_p95'])} | {neg} |")
         w("")
-        base = next(r for r in rs if r["multiplex"] == "none" and r["longest_s"] == 2)
-        had = next(r for r in rs if r["multiplex"] == "hadamard" and r["group"] == 15 and r["longest_s"] == 2)
+        base = next(r for r in rs if r["multiplex"] == "none" and r["longest_s"] == 2 and not planned(r))
+        had = next(r for r in rs if r["multiplex"] == "hadamard" and r["group"] == 15
+                   and r["longest_s"] == 2 and not planned(r))
         be, he = base["error"], had["error"]
         tail_ratio = be["tail_median"] / he["tail_median"] if he["tail_median"] > 0 else float("inf")
         eq_time = tail_ratio >= 2 and he["median"] <= be["median"]
@@ -97,7 +108,7 @@ def main():
     w("| material, rig | equal time: tail median none / hadamard (target >= 2) | median none -> hadamard | met | equal accuracy: time hadamard / none (target <= 1/3) | met |")
     w("|---|---|---|---|---|---|")
     for material, rig, tail_ratio, be, he, eq_time, best, time_ratio, eq_acc in verdicts:
-        acc = (f"{time_ratio:.2f} ({case_name(best)}, {best['longest_s']:g} s)" if best
+        acc = (f"{time_ratio:.2f} ({case_name(best)}, {longest(best):.3g} s)" if best
                else "no hadamard run reached the none run's median and p95")
         w(f"| {material}, {rig} | {tail_ratio:.2f} | {pct(be['median'])} -> {pct(he['median'])} | "
           f"{'yes' if eq_time else 'no'} | {acc} | {'yes' if eq_acc else 'no'} |")
@@ -112,10 +123,10 @@ def main():
     wins_short, loses_long = [], []
     for (material, rig), rs in groups.items():
         for r in rs:
-            if r["multiplex"] != "none":
+            if r["multiplex"] != "none" or planned(r):
                 continue
             h = next((x for x in rs if x["multiplex"] == "hadamard" and x["group"] == 15
-                      and x["longest_s"] == r["longest_s"]), None)
+                      and x["longest_s"] == r["longest_s"] and not planned(x)), None)
             if not h:
                 continue
             e, f = r["error"], h["error"]
@@ -124,6 +135,30 @@ def main():
               f"{ratio['median']:.2f} | {ratio['p95']:.2f} | {ratio['tail_median']:.2f} | {ratio['tail_p95']:.2f} |")
             (wins_short if r["longest_s"] < 1 else loses_long).append((material, rig, r["longest_s"], ratio, e, f))
     w("")
+    plan_rows = []
+    for (material, rig), rs in groups.items():
+        for r in rs:
+            if not planned(r):
+                continue
+            fixed = next((x for x in rs if x["multiplex"] == r["multiplex"] and x["group"] == r["group"]
+                          and x["longest_s"] == r["longest_s"] and not planned(x)), None)
+            none = next(x for x in rs if x["multiplex"] == "none" and x["longest_s"] == 2 and not planned(x))
+            if fixed:
+                plan_rows.append((material, rig, r, fixed, none))
+    if plan_rows:
+        w("## The exposure plan")
+        w("")
+        w("Each planned run against the same code with the fixed 2 s bracket, and against none at 2 s:")
+        w("its capture time as a share of theirs, its errors as multiples of theirs (below 1: better).")
+        w("")
+        w("| material, rig | capture | longest | time / fixed | median / fixed | tail median / fixed | time / none | median / none | p95 / none |")
+        w("|---|---|---|---|---|---|---|---|---|")
+        for material, rig, r, fixed, none in plan_rows:
+            e, f, g = r["error"], fixed["error"], none["error"]
+            w(f"| {material}, {rig} | {case_name(r)} | {longest(r):.3g} s | {r['capture_s'] / fixed['capture_s']:.2f} | "
+              f"{e['median'] / f['median']:.2f} | {e['tail_median'] / f['tail_median']:.2f} | "
+              f"{r['capture_s'] / none['capture_s']:.2f} | {e['median'] / g['median']:.2f} | {e['p95'] / g['p95']:.2f} |")
+        w("")
     met = any(v[5] or v[8] for v in verdicts)
     w("## What it says")
     w("")
@@ -158,6 +193,20 @@ def main():
         w("accurate than the full one either way, so")
         w("the equal-accuracy target (the full bracket's median and p95 in a third of its time) is out")
         w("of reach: no hadamard run with a shorter bracket reaches them.")
+        w("")
+    if plan_rows:
+        tr = [r["capture_s"] / f["capture_s"] for _, _, r, f, _ in plan_rows]
+        mr = [r["error"]["median"] / f["error"]["median"] for _, _, r, f, _ in plan_rows]
+        tl = [r["error"]["tail_median"] / f["error"]["tail_median"] for _, _, r, f, _ in plan_rows]
+        reach = [r for _, _, r, _, g in plan_rows
+                 if r["error"]["median"] <= g["error"]["median"] and r["error"]["p95"] <= g["error"]["p95"]]
+        w(f"The white's exposure plan takes {min(tr):.2f} to {max(tr):.2f} of the fixed bracket's capture time")
+        w(f"for the same code; its median error is {min(mr):.2f} to {max(mr):.2f} times the fixed bracket's and its")
+        w(f"tail error {min(tl):.2f} to {max(tl):.2f} times. It saves the exposures that would saturate most of a")
+        w("multiplexed image, and with them the photons those exposures gave the pixels that stayed below")
+        w("saturation: the tails. " + (f"{len(reach)} planned run(s) reach none's median and p95." if reach else
+              "No planned run reaches none's median and p95 at 2 s, so the plan does not meet the"
+              " equal-accuracy target either."))
         w("")
     w("Not measured here: the paper rig's scale; a group's offsets chosen so that no camera pixel")
     w("sees the peak of one of them in half the captures (they are spread over the S x S cell")

@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <map>
 
+#include "acquire/bracket.h"
 #include "hdr/black.h"
 #include "hdr/mosaic.h"
 #include "sim/virtual_rig.h"
@@ -164,6 +165,72 @@ TEST_F(Demux, RecoveredNoiseIsTheCodesShareOfTheCapturesNoise) {
   const double mean = sum / count, var = sum2 / count - mean * mean;
   EXPECT_LT(std::abs(mean), 4 * std::sqrt(want / count)) << mean;
   EXPECT_NEAR(var / want, 1.0, 0.1) << var << " vs " << want;
+}
+
+TEST_F(Demux, RigNoiseIsTheVarianceItPropagates) {
+  // The rig's own sensor (read, shot and quantisation noise, per-pixel gain) behind every mux
+  // capture: each bracket merged with its variance, the black (the rig's exact background
+  // rate) subtracted, then demultiplexed. Against the rig's noise-free single-offset rates,
+  // the errors divided by the propagated standard deviation have mean 0 and variance 1 where
+  // the value lies well above 0 (the zeroing below the dark noise would truncate them there).
+  // Measured over ~3980 values: variance 1.073, 0.968 and 1.008 for rig seeds 3, 4 and 5 (its
+  // standard error is 0.022; the rest is the bracket's fitted read + shot model).
+  sim::VirtualDevices dev = sim::make_virtual_devices(rig_, 3);
+  acquire::BracketOptions b;
+  b.longest_s = 4.0 / 30;  // 1, 2 and 4 periods: three samples to fit the noise by
+  b.settle_s = 0;
+  MergeOptions mo;
+  mo.variance = true;
+  dev.rig->show(acquire::render_pattern(set_, set_.find("black")));
+  BlackLevel background;
+  {
+    const cv::Mat r = dev.rig->background_rate();
+    background.width = r.cols;
+    background.height = r.rows;
+    background.cfa = rig_.camera.cfa;
+    background.count = 100;
+    background.mean.assign(r.ptr<float>(), r.ptr<float>() + r.total());
+    background.variance.assign(background.mean.size(), 0.0f);
+  }
+  for (const acquire::MuxGroup& g : set_.groups)
+    for (const std::string& id : g.patterns) {
+      const acquire::RawBracket raw = acquire::capture_bracket(
+          *dev.camera, *dev.projector, acquire::render_pattern(set_, set_.find(id)), id, b);
+      HdrImage m;
+      merge_bracket(raw, mo, m, id);
+      apply_black(m, background, 0.99, BlackRule::kSubtract);
+      write_mosaic(dir_ / "hdr" / (id + ".exr"), m, info_for(id));
+      write_variance(dir_ / "hdr" / (id + ".var.exr"), m, info_for(id));
+    }
+  DemuxOptions opt;
+  opt.variance = true;
+  {
+    io::AtomicFolder folder(dir_ / "demux");
+    demux_set(set_, dir_ / "hdr", write_black_level(1e-12f), {}, folder, opt);
+    folder.commit();
+  }
+  sim::VirtualRig clean(rig_, 1);
+  double sum = 0, sum2 = 0;
+  std::size_t count = 0;
+  for (const acquire::MuxGroup& g : set_.groups) {
+    if (g.size < 15) continue;
+    for (const std::string& id : g.offsets) {
+      const HdrImage t = rate_of(clean, id);
+      const HdrImage got = read_mosaic(dir_ / "demux" / (id + ".exr"), nullptr);
+      const std::vector<float> var = read_variance(dir_ / "demux" / (id + ".var.exr"));
+      for (std::size_t i = 0; i < t.size(); ++i) {
+        if (!std::isfinite(var[i]) || !(t.pixels[i] > 6 * std::sqrt(var[i]))) continue;
+        const double z = (double(got.pixels[i]) - t.pixels[i]) / std::sqrt(double(var[i]));
+        sum += z;
+        sum2 += z * z;
+        ++count;
+      }
+    }
+  }
+  ASSERT_GT(count, 2000u);
+  const double mean = sum / count, var = sum2 / count - mean * mean;
+  EXPECT_LT(std::abs(mean), 0.1) << count << " values";
+  EXPECT_NEAR(var, 1.0, 0.15) << count << " values";
 }
 
 TEST_F(Demux, PropagatesTheCapturesVariances) {
