@@ -42,6 +42,7 @@ GRID_EXPOSURES ?= $(EXPOSURES)
 # multiplexed patterns get shorter brackets, the black captures the same one).
 EXPOSURE_PLAN ?= fixed
 FILL ?= 0.5
+PLAN_WHITE :=
 ifeq ($(EXPOSURE_PLAN),white)
 PLAN_WHITE := $(OUT)/calib/flat.exr
 else ifneq ($(EXPOSURE_PLAN),fixed)

@@ -115,13 +115,13 @@ std::vector<double> plan_exposures(const BracketOptions& opt, double refresh_hz)
   return out;
 }
 
-double white_reference_rate(const std::vector<float>& white_rate) {
+double white_reference_rate(const std::vector<float>& white_rate, const std::string& source) {
   std::vector<float> v;
   v.reserve(white_rate.size());
   for (float x : white_rate)
     if (std::isfinite(x) && x > 0) v.push_back(x);
   if (v.empty())
-    throw Error("the white capture has no lit pixel",
+    throw Error(source + " has no lit pixel",
                 "give the white pattern's black-subtracted capture (calib/flat.exr)");
   const auto at = [&](double q) {
     auto it = v.begin() + std::ptrdiff_t(q * double(v.size() - 1));
@@ -134,26 +134,32 @@ double white_reference_rate(const std::vector<float>& white_rate) {
 }
 
 ExposurePlan plan_longest(double white_rate, double lit_fraction, int bit_depth, double fill,
-                          double shortest_s, double longest_cap_s) {
-  if (!(white_rate > 0) || !std::isfinite(white_rate))
-    throw UsageError("the white's rate must be positive, got " + format_number(white_rate));
-  if (!(lit_fraction > 0 && lit_fraction <= 1))
-    throw UsageError("the lit fraction must be in (0, 1], got " + format_number(lit_fraction));
-  if (bit_depth < 1 || bit_depth > 16)
-    throw UsageError("the bit depth must be 1 to 16, got " + std::to_string(bit_depth));
+                          const BracketOptions& opt, double refresh_hz) {
   if (!(fill > 0 && fill <= 1))
     throw UsageError("the fill must be in (0, 1], got " + format_number(fill),
-                     "0.5 puts the pattern's mean pixel at half the full scale");
-  if (!(shortest_s >= 0) || !(longest_cap_s >= shortest_s) || !std::isfinite(longest_cap_s))
-    throw UsageError("the plan's bounds " + format_number(shortest_s) + " s to " +
-                     format_number(longest_cap_s) + " s are not a range");
+                     "0.5 puts the brightest pattern's mean pixel at half the full scale");
+  if (std::string why; !opt.IsValid(&why)) throw UsageError(why);
+  const std::string redo = "plan from the white pattern's black-subtracted capture";
+  if (!(white_rate > 0) || !std::isfinite(white_rate))
+    throw Error("the white's rate must be positive, got " + format_number(white_rate), redo);
+  if (!(lit_fraction > 0 && lit_fraction <= 1))
+    throw Error("the lit fraction must be in (0, 1], got " + format_number(lit_fraction),
+                "plan for a pattern that lights part of the ROI");
+  if (bit_depth < 1 || bit_depth > 16)
+    throw Error("the bit depth must be 1 to 16, got " + std::to_string(bit_depth),
+                "check the camera's pixel format");
+  // hdr-merge fits a slope: two exposures at the least, the shortest as plan_exposures()
+  // rounds it and one period more.
+  const double hz = effective_hz(opt, refresh_hz);
+  const double shortest =
+      double(std::max(1L, long(std::ceil(opt.shortest_s * hz - kPeriodTolerance))) + 1) / hz;
   ExposurePlan p;
   p.white_rate = white_rate;
   p.lit_fraction = lit_fraction;
   p.full_scale = double((1 << bit_depth) - 1);
   const double want = fill * p.full_scale / (lit_fraction * white_rate);
-  p.capped = want > longest_cap_s;
-  p.longest_s = std::clamp(want, shortest_s, longest_cap_s);
+  p.capped = want > opt.longest_s;
+  p.longest_s = std::max(std::min(want, opt.longest_s), shortest);
   return p;
 }
 

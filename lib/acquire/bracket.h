@@ -71,15 +71,18 @@ struct ExposurePlan {
 };
 
 // The white's typical lit pixel, DN/s: the median of the finite pixels above half the 99.5th
-// percentile (the projector's footprint, without hot pixels or the unlit border). Throws
-// tl::Error when no pixel is positive.
-double white_reference_rate(const std::vector<float>& white_rate);
+// percentile (the projector's whole footprint, without hot pixels or the unlit border; where
+// vignetting dims the ROI's part of it, the plan errs towards longer). Throws tl::Error naming
+// `source` when no pixel is positive.
+double white_reference_rate(const std::vector<float>& white_rate, const std::string& source);
 
 // The plan for `lit_fraction` (0, 1] with a white of `white_rate` DN/s on a `bit_depth`-bit
-// sensor, `fill` in (0, 1], between `shortest_s` and `longest_cap_s`. Throws tl::UsageError
-// for values out of range.
+// sensor, `fill` in (0, 1]: at least one period (of `opt`'s or the projector's refresh rate)
+// beyond the bracket's shortest exposure as plan_exposures() rounds it, so that the bracket
+// has two exposures to fit a slope to, and at most opt.longest_s (unless that is shorter). Throws tl::UsageError for a fill out of range or invalid options, tl::Error
+// for a white rate, lit fraction or bit depth out of range.
 ExposurePlan plan_longest(double white_rate, double lit_fraction, int bit_depth, double fill,
-                          double shortest_s, double longest_cap_s);
+                          const BracketOptions& opt, double refresh_hz);
 
 // Captures the bracket of `pattern` (shown on `projector` as is; `pattern_id` is recorded).
 // [in]  camera: configured (pixel format, ROI); its exposure is changed.

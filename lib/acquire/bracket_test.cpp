@@ -144,31 +144,45 @@ TEST(ExposurePlan, WhiteRateIsTheMedianOfTheLitFootprint) {
   for (int i = 0; i < 400; ++i) w.push_back(i % 2 ? 2.0f : -1.0f);
   w.push_back(1e6f);
   w.push_back(std::nanf(""));
-  EXPECT_NEAR(white_reference_rate(w), 1000.0, 1.0);
-  EXPECT_THROW(white_reference_rate(std::vector<float>(10, 0.0f)), Error);
+  EXPECT_NEAR(white_reference_rate(w, "w"), 1000.0, 1.0);
+  EXPECT_THROW(white_reference_rate(std::vector<float>(10, 0.0f), "w"), Error);
 }
 
 TEST(ExposurePlan, MeanPixelOfThePatternReachesTheFill) {
+  BracketOptions b;  // one period (1/30 s) to 2 s
   // 10 bits, a 16000 DN/s white, one pixel in 225 lit: the mean pixel gives 71 DN/s, and half
   // of 1023 DN takes 7.2 s, past the 2 s cap.
-  ExposurePlan p = plan_longest(16000, 1.0 / 225, 10, 0.5, 1.0 / 30, 2.0);
+  ExposurePlan p = plan_longest(16000, 1.0 / 225, 10, 0.5, b, 30);
   EXPECT_EQ(p.full_scale, 1023);
   EXPECT_TRUE(p.capped);
   EXPECT_EQ(p.longest_s, 2.0);
   // Eight offsets of 225 lit (a code of 15): 0.9 s.
-  p = plan_longest(16000, 8.0 / 225, 10, 0.5, 1.0 / 30, 2.0);
+  p = plan_longest(16000, 8.0 / 225, 10, 0.5, b, 30);
   EXPECT_FALSE(p.capped);
   EXPECT_NEAR(p.longest_s, 0.5 * 1023 / (8.0 / 225 * 16000), 1e-12);
   EXPECT_NEAR(p.lit_fraction * p.white_rate * p.longest_s, 0.5 * p.full_scale, 1e-9);
-  // Twice the light, half the exposure; never below the shortest.
-  EXPECT_NEAR(plan_longest(32000, 8.0 / 225, 10, 0.5, 1.0 / 30, 2.0).longest_s, p.longest_s / 2,
-              1e-12);
-  EXPECT_EQ(plan_longest(16000, 1.0, 10, 0.5, 1.0 / 30, 2.0).longest_s, 1.0 / 30);
-  EXPECT_THROW(plan_longest(16000, 0, 10, 0.5, 0, 2), UsageError);
-  EXPECT_THROW(plan_longest(16000, 0.1, 10, 0, 0, 2), UsageError);
-  EXPECT_THROW(plan_longest(16000, 0.1, 10, 1.5, 0, 2), UsageError);
-  EXPECT_THROW(plan_longest(std::nan(""), 0.1, 10, 0.5, 0, 2), UsageError);
-  EXPECT_THROW(plan_longest(16000, 0.1, 10, 0.5, 3, 2), UsageError);
+  // Twice the light, half the exposure.
+  EXPECT_NEAR(plan_longest(32000, 8.0 / 225, 10, 0.5, b, 30).longest_s, p.longest_s / 2, 1e-12);
+  EXPECT_EQ(plan_longest(65535, 8.0 / 225, 16, 0.5, b, 30).full_scale, 65535);
+  // Never below a period beyond the shortest exposure as the bracket rounds it (one period,
+  // or 0.05 s rounded up to two), so that the bracket has two exposures for the slope.
+  EXPECT_DOUBLE_EQ(plan_longest(16000, 1.0, 10, 0.5, b, 30).longest_s, 2.0 / 30);
+  b.shortest_s = 0.05;
+  p = plan_longest(16000, 1.0, 10, 0.5, b, 30);
+  EXPECT_DOUBLE_EQ(p.longest_s, 3.0 / 30);
+  b.longest_s = p.longest_s;
+  EXPECT_EQ(plan_exposures(b, 30), (std::vector<double>{2.0 / 30, 3.0 / 30}));
+}
+
+TEST(ExposurePlan, RefusesWhatCannotBePlanned) {
+  const BracketOptions b;
+  EXPECT_THROW(plan_longest(16000, 0.1, 10, 0, b, 30), UsageError);
+  EXPECT_THROW(plan_longest(16000, 0.1, 10, 1.5, b, 30), UsageError);
+  EXPECT_THROW(plan_longest(16000, 0.1, 10, std::nan(""), b, 30), UsageError);
+  EXPECT_THROW(plan_longest(16000, 0.1, 10, 0.5, b, 0), UsageError);  // no refresh rate
+  EXPECT_THROW(plan_longest(16000, 0, 10, 0.5, b, 30), Error);
+  EXPECT_THROW(plan_longest(std::nan(""), 0.1, 10, 0.5, b, 30), Error);
+  EXPECT_THROW(plan_longest(16000, 0.1, 17, 0.5, b, 30), Error);
 }
 
 TEST(CaptureBracket, ShowsThePatternThenGrabsOneFramePerExposure) {

@@ -170,6 +170,13 @@ assert any(i['path'].endswith('flat.exr') for i in m['inputs'])"
     --scene sample --truth truth.h5 --white flat.exr -o grid.h5 -q
   [[ $(jq -r '.plan.capped' grid.h5.json) == true ]] || false
   [[ $(jq -r '.exposure_s | length' grid.h5.json) == 7 ]] || false
+  # A plan shorter than the shortest exposure (0.05 s, rounded up to 2 periods) keeps two
+  # exposures for hdr-merge's slope.
+  cam-bracket --rig "$rigs/small.json" --patterns m/patterns.json --pattern mux-000-03 \
+    --scene sample --truth truth.h5 --white flat.exr --fill 0.01 --shortest 0.05 -o short.h5 -q
+  jq -e '.exposure_s | length == 2 and (.[0] * 30 - 2 | fabs) < 1e-4 and (.[1] * 30 - 3 | fabs) < 1e-4' \
+    short.h5.json
+  hdr-merge short.h5 --black black.h5 -o short.exr -q
 }
 
 # bats test_tags=bad-input
@@ -189,6 +196,14 @@ assert any(i['path'].endswith('flat.exr') for i in m['inputs'])"
   run cam-bracket "${args[@]}" --white unblacked.exr
   assert_failure 1
   assert_output --partial "is not black-subtracted"
+  hdr-merge white.h5 --black black.h5 --flat flat.exr -o fielded.exr -q
+  run cam-bracket "${args[@]}" --white fielded.exr
+  assert_failure 1
+  assert_output --partial "is flat-fielded"
+  hdr-merge black-1.h5 --black black.h5 -o dark.exr -q
+  run cam-bracket "${args[@]}" --white dark.exr
+  assert_failure 1
+  assert_output --partial "is a capture of 'black', not of the white"
   head -c 3000 flat.exr > cut.exr
   run cam-bracket "${args[@]}" --white cut.exr
   assert_failure 1

@@ -77,7 +77,7 @@ demux_args() {
   # A code row of 15 lights 8 of the 25 offsets: 32% of the ROI, so the mean pixel reaches half
   # the full scale of the white's ~16400 DN/s in 0.097 s: two exposures, the blacks the same.
   jq -c .plan out/raw/mux-000-00.h5.json >&3
-  [[ $(jq -r .plan.lit_fraction out/raw/mux-000-00.h5.json) == 0.32 ]] || false
+  jq -e '(.plan.lit_fraction - 0.32 | fabs) < 1e-12' out/raw/mux-000-00.h5.json
   [[ $(jq -c .exposure_s out/raw/mux-000-00.h5.json) == "$(jq -c .exposure_s out/raw/black-1.h5.json)" ]] || false
   [[ $(jq -r '.exposure_s | length' out/raw/mux-000-00.h5.json) == 2 ]] || false
   planned=$(jq -s 'map(.capture_s) | add' out/raw/mux-*.h5.json)

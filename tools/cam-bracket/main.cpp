@@ -15,6 +15,7 @@
 #include "sim/rig.h"
 #include "sim/virtual_rig.h"
 #include "util/error.h"
+#include "util/format.h"
 #include "util/rng.h"
 
 namespace fs = std::filesystem;
@@ -100,9 +101,12 @@ acquire::ExposurePlan plan_from_white(const fs::path& white, const acquire::Patt
   hdr::MosaicInfo info;
   const hdr::HdrImage w = hdr::read_mosaic(white, &info);
   const std::string name = quote(white.string());
-  if (!info.black_subtracted)
-    throw Error(name + " is not black-subtracted",
-                "plan from the white's capture merged with --black (calib/flat.exr)");
+  const std::string redo = "plan from the white's capture merged with --black and without --flat "
+                           "(calib/flat.exr)";
+  if (!info.black_subtracted) throw Error(name + " is not black-subtracted", redo);
+  if (info.flat_fielded) throw Error(name + " is flat-fielded: its rates are relative", redo);
+  if (!info.pattern.empty() && info.pattern != "white")
+    throw Error(name + " is a capture of " + quote(info.pattern) + ", not of the white", redo);
   const Size res = camera.resolution();
   if (w.width != res.w || w.height != res.h)
     throw Error(name + " is " + std::to_string(w.width) + "x" + std::to_string(w.height) +
@@ -112,10 +116,9 @@ acquire::ExposurePlan plan_from_white(const fs::path& white, const acquire::Patt
     throw Error(name + " was captured at " + std::to_string(info.sensor.bit_depth) +
                     " bits, the camera gives " + std::to_string(camera.bit_depth()),
                 "plan from a white captured by this camera in this mode");
-  const double hz = b.refresh_hz > 0 ? b.refresh_hz : projector_hz;
-  return acquire::plan_longest(acquire::white_reference_rate(w.pixels),
+  return acquire::plan_longest(acquire::white_reference_rate(w.pixels, name),
                                acquire::brightest_capture_fraction(set), camera.bit_depth(), fill,
-                               std::max(b.shortest_s, 1.0 / hz), b.longest_s);
+                               b, projector_hz);
 }
 
 }  // namespace
@@ -160,8 +163,9 @@ int main(int argc, char** argv) {
   tool.option("--white", white,
               "Plan the longest exposure from this capture of the white pattern (hdr/1, "
               "black-subtracted: calib/flat.exr): where the mean pixel under the set's brightest "
-              "grid or multiplexed pattern reaches --fill of the full scale, at most --longest. "
-              "Every capture of the set, black included, gets the same bracket");
+              "grid or multiplexed pattern reaches --fill of the full scale, at most --longest "
+              "(with --count N: N exposures up to it). Every capture of the set, black included, "
+              "gets the same bracket");
   CLI::Option* fill_option = tool.option("--fill", fill,
               "With --white: the share of the full scale the brightest pattern's mean pixel "
               "reaches at the longest exposure");
@@ -186,6 +190,9 @@ int main(int argc, char** argv) {
     if (white.empty() && fill_option->count())
       throw UsageError("--fill applies to a bracket planned from --white",
                        "give --white calib/flat.exr, or leave --fill out");
+    if (!(fill > 0 && fill <= 1))
+      throw UsageError("--fill must be in (0, 1], got " + format_number(fill),
+                       "0.5 puts the brightest pattern's mean pixel at half the full scale");
     if (std::string why; !b.IsValid(&why)) throw UsageError(why);
     arv.roi = camera_roi;
     arv.packet_socket = !no_packet_socket;
