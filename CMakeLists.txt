@@ -33,6 +33,9 @@ if(TL_SANITIZE)
 endif()
 # libFuzzer builds (`make fuzz`, clang only): everything instrumented for coverage and the
 # sanitizers; the harnesses (tests/fuzz) link libFuzzer's main().
+# The factor tools share their work over MPI when started by mpirun or srun (docs/scaling.md);
+# OFF builds them for one process only.
+option(TL_MPI "Build the factor tools with MPI (OpenMPI)" ON)
 option(TL_FUZZ "Build the fuzz harnesses with libFuzzer (clang)" OFF)
 if(TL_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
@@ -69,6 +72,12 @@ configure_file(lib/util/version.h.in ${CMAKE_BINARY_DIR}/generated/util/version.
 # The library: every lib/<area>/<unit>.cpp except tests.
 file(GLOB_RECURSE TL_LIB_SOURCES CONFIGURE_DEPENDS lib/*.cpp)
 list(FILTER TL_LIB_SOURCES EXCLUDE REGEX "_test\\.cpp$")
+# lib/mpi: one implementation of the wrapper, MPI's or one process's.
+if(TL_MPI)
+  list(FILTER TL_LIB_SOURCES EXCLUDE REGEX "lib/mpi/serial\\.cpp$")
+else()
+  list(FILTER TL_LIB_SOURCES EXCLUDE REGEX "lib/mpi/openmpi\\.cpp$")
+endif()
 add_library(translucent STATIC ${TL_LIB_SOURCES})
 target_include_directories(translucent PUBLIC lib ${CMAKE_BINARY_DIR}/generated ${HDF5_INCLUDE_DIRS})
 target_compile_definitions(translucent PUBLIC ${HDF5_DEFINITIONS})
@@ -76,6 +85,11 @@ target_link_libraries(translucent PUBLIC
   ${HDF5_C_LIBRARIES} OpenEXR::OpenEXR ${OpenCV_LIBS} Eigen3::Eigen
   nlohmann_json::nlohmann_json CLI11::CLI11 OpenSSL::Crypto OpenMP::OpenMP_CXX Ceres::ceres
   PkgConfig::OPENBLAS Pagmo::pagmo)
+if(TL_MPI)
+  find_package(MPI REQUIRED COMPONENTS C)
+  # <mpi.h> stays inside lib/mpi/openmpi.cpp.
+  target_link_libraries(translucent PRIVATE MPI::MPI_C)
+endif()
 # Aravis and xcb headers stay inside lib/acquire's .cpp files.
 target_link_libraries(translucent PRIVATE PkgConfig::ARAVIS PkgConfig::XCB)
 
@@ -251,7 +265,7 @@ foreach(suite ${TL_BATS})
     set_tests_properties(${tests} PROPERTIES RESOURCE_LOCK fake_gv_camera)
   endif()
   set_tests_properties(${tests} PROPERTIES
-    ENVIRONMENT "TL_BIN=${CMAKE_BINARY_DIR}/bin;TL_TEST_BIN=${CMAKE_BINARY_DIR}/test-bin;TL_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+    ENVIRONMENT "TL_BIN=${CMAKE_BINARY_DIR}/bin;TL_TEST_BIN=${CMAKE_BINARY_DIR}/test-bin;TL_SOURCE_DIR=${CMAKE_SOURCE_DIR};TL_MPI=${TL_MPI};TL_MPIEXEC=${MPIEXEC_EXECUTABLE}")
 endforeach()
 
 # Benchmarks: built on demand (make bench), never run by CTest. bench/<name>.cpp becomes

@@ -29,6 +29,8 @@ packages=(
   libpagmo-dev
   libopenblas-openmp-dev
   libcli11-dev
+  # the factor tools' processes under mpirun (cmake -DTL_MPI=ON, the default; docs/scaling.md)
+  openmpi-bin libopenmpi-dev
   libssl-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libpng-dev

@@ -3,6 +3,7 @@
 #include <omp.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <iostream>
 #include <iterator>
 #include <opencv2/core/utility.hpp>
@@ -10,6 +11,7 @@
 
 #include "cli/parse.h"
 #include "io/atomic.h"
+#include "mpi/comm.h"
 #include "util/error.h"
 #include "util/load.h"
 #include "util/version.h"
@@ -26,8 +28,8 @@ class JsonConfig : public CLI::Config {
   std::vector<CLI::ConfigItem> from_config(std::istream& in) const override {
     io::Json doc;
     try {
-      doc = io::parse_json(std::string(std::istreambuf_iterator<char>(in), {}), "--params: the file",
-                           "");
+      doc = io::parse_json(std::string(std::istreambuf_iterator<char>(in), {}),
+                           "--params: the file", "");
     } catch (const Error& e) {
       throw CLI::ConversionError(e.what());
     }
@@ -51,11 +53,14 @@ class JsonConfig : public CLI::Config {
   static std::string scalar(const std::string& key, const io::Json& v) {
     if (v.is_string()) return v.get<std::string>();
     if (v.is_number() || v.is_boolean()) return v.dump();
-    throw CLI::ConversionError("--params: value of \"" + key + "\" must be a string, number or boolean");
+    throw CLI::ConversionError("--params: value of \"" + key +
+                               "\" must be a string, number or boolean");
   }
 };
 
-bool stderr_is_terminal() { return ::isatty(STDERR_FILENO) == 1; }
+bool stderr_is_terminal() {
+  return ::isatty(STDERR_FILENO) == 1;
+}
 
 }  // namespace
 
@@ -112,8 +117,8 @@ CLI::Option* Tool::option(const std::string& flags, int& value, const std::strin
 }
 
 CLI::Option* Tool::option(const std::string& flags, double& value, const std::string& help) {
-  return add<double>(flags, value, help, parse_double, [](const double& v) { return io::Json(v); },
-                     "FLOAT");
+  return add<double>(
+      flags, value, help, parse_double, [](const double& v) { return io::Json(v); }, "FLOAT");
 }
 
 CLI::Option* Tool::option(const std::string& flags, std::string& value, const std::string& help) {
@@ -125,7 +130,9 @@ CLI::Option* Tool::option(const std::string& flags, std::string& value, const st
 CLI::Option* Tool::option(const std::string& flags, std::vector<std::string>& values,
                           const std::string& help) {
   auto* opt = app_.add_option(flags, values, help);
-  opt->type_name("TEXT")->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)->allow_extra_args(false);
+  opt->type_name("TEXT")
+      ->multi_option_policy(CLI::MultiOptionPolicy::TakeAll)
+      ->allow_extra_args(false);
   recorders_.emplace_back(opt->get_lnames().front(), [&values] { return io::Json(values); });
   return opt;
 }
@@ -141,13 +148,14 @@ CLI::Option* Tool::option(const std::string& flags, fs::path& value, const std::
 }
 
 CLI::Option* Tool::option(const std::string& flags, Size& value, const std::string& help) {
-  return add<Size>(flags, value, help, parse_size,
-                   [](const Size& v) { return io::Json(to_string(v)); }, "WxH");
+  return add<Size>(
+      flags, value, help, parse_size, [](const Size& v) { return io::Json(to_string(v)); }, "WxH");
 }
 
 CLI::Option* Tool::option(const std::string& flags, Rect& value, const std::string& help) {
-  return add<Rect>(flags, value, help, parse_rect,
-                   [](const Rect& v) { return io::Json(v.empty() ? "all" : to_string(v)); }, "X,Y,W,H");
+  return add<Rect>(
+      flags, value, help, parse_rect,
+      [](const Rect& v) { return io::Json(v.empty() ? "all" : to_string(v)); }, "X,Y,W,H");
 }
 
 CLI::Option* Tool::flag(const std::string& flags, bool& value, const std::string& help) {
@@ -190,45 +198,83 @@ void Tool::note(const std::string& message) const {
   if (!std_.quiet) std::cerr << name_ << ": " << message << "\n";
 }
 
+io::Json Tool::processes_timing() const {
+  const std::vector<double> peaks = mpi::gather(peak_rss_mb());
+  if (mpi::size() == 1) return io::Json::object();
+  return {{"processes", mpi::size()}, {"peak_rss_mb_per_process", peaks}};
+}
+
 int Tool::run(int argc, char** argv, const std::function<void()>& body) {
   command_.assign(argv, argv + argc);
   load_at_start_ = load_average();
   // The program's name, not where it was run from, so manifests do not depend on the path.
   if (!command_.empty()) command_[0] = name_;
-  auto fail = [this](const std::string& message, int code) {
+  // Leaves the world on every way out but an abort.
+  struct Leave {
+    ~Leave() { mpi::finalize(); }
+  } leave;
+  // A usage error is the same on every process (the same options): the root says it and all
+  // exit. Any other error may be one process's alone while the rest wait for it, so the world
+  // is ended; a process other than the root waits a moment first, so that an error they all
+  // share is said once, by the root, whose abort ends the rest.
+  auto fail = [this](const std::string& message, int code, bool uniform) {
     if (bar_) bar_->finish();
-    std::cerr << name_ << ": error: " << message << "\n";
+    if (mpi::size() == 1) {
+      std::cerr << name_ << ": error: " << message << "\n";
+      return code;
+    }
+    if (mpi::root()) {
+      std::cerr << name_ << ": error: " << message << "\n";
+    } else if (!uniform) {
+      ::usleep(500000);
+      std::cerr << name_ << ": error: process " << mpi::rank() << ": " << message << "\n";
+    }
+    if (!uniform) mpi::abort(code);
     return code;
   };
   try {
+    if (distributed_) {
+      mpi::init(argc, argv);
+    } else if (mpi::launched_size() > 1) {
+      throw UsageError(name_ + " runs as one process, and " + std::to_string(mpi::launched_size()) +
+                           " copies of it were started",
+                       "run it without mpirun or srun (docs/scaling.md lists the tools that "
+                       "share their work)");
+    }
     try {
       app_.parse(argc, argv);
     } catch (const CLI::CallForHelp& e) {
-      return app_.exit(e);
+      return mpi::root() ? app_.exit(e) : 0;
     } catch (const CLI::CallForAllHelp& e) {
-      return app_.exit(e);
+      return mpi::root() ? app_.exit(e) : 0;
     } catch (const CLI::CallForVersion& e) {
-      return app_.exit(e);
+      return mpi::root() ? app_.exit(e) : 0;
     } catch (const CLI::ParseError& e) {
-      return fail(std::string(e.what()) + "; run '" + name_ + " --help' for usage", 2);
+      return fail(std::string(e.what()) + "; run '" + name_ + " --help' for usage", 2, true);
     }
     if (auto* cfg = app_.get_config_ptr(); cfg && cfg->count() > 0)
       std_.params_file = cfg->as<std::string>();
-    const int threads = std_.threads > 0 ? std_.threads : omp_get_num_procs();
+    if (!mpi::root()) {
+      std_.quiet = true;
+      std_.progress = false;
+    }
+    // The cores of a machine shared among the world's processes on it.
+    const int threads =
+        std_.threads > 0 ? std_.threads : std::max(1, omp_get_num_procs() / mpi::local_size());
     omp_set_num_threads(threads);
     cv::setNumThreads(threads);
     body();
     if (bar_) bar_->finish();
     return 0;
   } catch (const UsageError& e) {
-    return fail(e.message() + (e.hint().empty() ? "; run '" + name_ + " --help' for usage" : ""),
-                2);
+    return fail(e.message() + (e.hint().empty() ? "; run '" + name_ + " --help' for usage" : ""), 2,
+                true);
   } catch (const Error& e) {
-    return fail(e.message(), 1);
+    return fail(e.message(), 1, false);
   } catch (const std::bad_alloc&) {
-    return fail("out of memory; try a smaller problem or a memory budget option", 1);
+    return fail("out of memory; try a smaller problem or a memory budget option", 1, false);
   } catch (const std::exception& e) {
-    return fail(std::string("internal error: ") + e.what() + "; please report it", 1);
+    return fail(std::string("internal error: ") + e.what() + "; please report it", 1, false);
   }
 }
 

@@ -54,13 +54,20 @@ class Tool {
   CLI::Option* option(const std::string& flags, Rect& value, const std::string& help);
   CLI::Option* flag(const std::string& flags, bool& value, const std::string& help);
   // A repeatable option: each occurrence appends (recorded as an array).
-  CLI::Option* option(const std::string& flags, std::vector<std::string>& values, const std::string& help);
+  CLI::Option* option(const std::string& flags, std::vector<std::string>& values,
+                      const std::string& help);
 
   // The output option's help text and default (every tool has -o). An empty default makes
   // -o required, unless `required` is false: then standard().output stays empty without -o
   // (for tools whose output may go to stdout instead).
   void describe_output(const std::string& help, const fs::path& default_path = {},
                        bool required = true);
+
+  // This tool shares its work over MPI (lib/mpi/comm.h): run() joins the launcher's world,
+  // gives each process its share of the cores, keeps the processes other than the root quiet
+  // and, when one fails, ends them all. The body has the root write the outputs. A tool that
+  // does not call this refuses to run as several copies under a launcher.
+  void distribute() { distributed_ = true; }
 
   // Parses argv and runs `body`; returns the exit code. Exceptions are caught here.
   int run(int argc, char** argv, const std::function<void()>& body);
@@ -72,6 +79,10 @@ class Tool {
   // machine's load (1-minute average) when the tool started and now: a time is read with the
   // load it was measured under (timing is not compared when deciding a manifest unchanged).
   io::Manifest manifest(const std::string& schema) const;
+  // Collective (every process calls it): for the root's manifest timing, the number of
+  // processes and each one's peak resident memory, {"processes": P, "peak_rss_mb_per_process":
+  // [...]}; empty in a run of one process.
+  io::Json processes_timing() const;
   // The reporter the flags ask for: a bar on a terminal or with --progress, else none.
   Progress progress();
   // Prints "<tool>: <message>" on stderr unless --quiet.
@@ -86,6 +97,7 @@ class Tool {
   double load_at_start_ = 0;
   std::vector<std::pair<std::string, std::function<io::Json()>>> recorders_;
   std::unique_ptr<ProgressBar> bar_;
+  bool distributed_ = false;
 
   template <class T>
   CLI::Option* add(const std::string& flags, T& value, const std::string& help,

@@ -8,12 +8,15 @@
 #include <cmath>
 
 #include "io/h5.h"
+#include "mpi/comm.h"
 #include "util/error.h"
 
 namespace tl::factor {
 namespace {
 
 constexpr const char* kSchema = "model-tsvd/1";
+// The Gram pass's slices of grid rows (factor/tsvd.h): up to this many processes share it.
+constexpr int kSlices = 16;
 
 // Channel c of grid rows [y0, y0 + n) as the (n W) x K^2 matrix A_c, row-major, double: 0
 // outside the support and on rows of points that are not valid.
@@ -71,8 +74,8 @@ class TsvdModel final : public Model {
     const responses::Info& in = m_.info;
     const int K = in.kernel_size, h = K / 2, r = m_.rank;
     if (x < 0 || x >= in.width || y < 0 || y >= in.height || out.size() != in.window() * 3)
-      throw Error("internal: tsvd model response (" + std::to_string(x) + ", " +
-                  std::to_string(y) + ") outside the grid or into a buffer of the wrong size");
+      throw Error("internal: tsvd model response (" + std::to_string(x) + ", " + std::to_string(y) +
+                  ") outside the grid or into a buffer of the wrong size");
     std::ranges::fill(out, 0.0f);
     const std::size_t n = m_.points(), kk = in.window(), i = std::size_t(y) * in.width + x;
     std::vector<float> us(r);
@@ -116,8 +119,8 @@ bool TsvdModelData::IsValid(std::string* error) const {
   if (rank < 1) return fail("a model needs rank 1 at least");
   const std::size_t n = points(), kk = info.window(), r = rank;
   if (r > std::min(n, kk))
-    return fail("rank " + std::to_string(rank) + " exceeds min(N, K^2) = " +
-                std::to_string(std::min(n, kk)));
+    return fail("rank " + std::to_string(rank) +
+                " exceeds min(N, K^2) = " + std::to_string(std::min(n, kk)));
   if (U.size() != 3 * n * r || S.size() != 3 * r || V.size() != 3 * r * kk)
     return fail("U, S and V must hold 3 x N x r, 3 x r and 3 x r x K^2 values");
   auto finite = [](const std::vector<float>& v) {
@@ -148,77 +151,141 @@ TsvdModelData factor_tsvd(const responses::Reader& reader, const TsvdOptions& op
   openblas_set_num_threads(1);
   omp_set_num_threads(omp_threads);
 
-  // Pass 1: Gram matrices A_c^T A_c (upper triangle, row-major).
-  std::vector<double> gram[3];
-  for (auto& g : gram) g.assign(kk * kk, 0.0);
-  for (int y0 = 0; y0 < info.height; y0 += rows) {
-    const int nb = std::min(rows, info.height - y0);
-    reader.read_rows(y0, nb, std::span(block).first(info.row_floats() * nb));
-    per_channel([&](int c) {
-      channel_block(info, y0, nb, block.data(), valid.data(), c, a[c]);
-      cblas_dsyrk(CblasRowMajor, CblasUpper, CblasTrans, int(kk), nb * W, 1.0, a[c].data(),
-                  int(kk), 1.0, gram[c].data(), int(kk));
-    });
-    report(progress, 0.45 * (y0 + nb) / info.height, "A^T A");
-  }
+  // The grid rows in slices (see factor/tsvd.h): slice s is rows [row(s), row(s + 1)), worked
+  // on by process s mod P.
+  const int P = mpi::size(), me = mpi::rank();
+  const int Q = std::min(info.height, kSlices);
+  auto row = [&](int s) { return int(std::int64_t(s) * info.height / Q); };
+  auto owner = [&](int s) { return s % P; };
+  const std::size_t g = kk * kk;
+  int rows_done = 0;  // this process's, for the progress
+  const int rows_mine = [&] {
+    int n = 0;
+    for (int s = me; s < Q; s += P) n += row(s + 1) - row(s);
+    return std::max(n, 1);
+  }();
 
-  // Top r eigenpairs. Row-major upper is column-major lower, the part Eigen's solver reads.
+  // Pass 1: Gram matrices A_c^T A_c (upper triangle, row-major; [3][K^2][K^2]). Each slice's
+  // from zero, then added to the running sum, which travels on to the next slice's process.
+  std::vector<double> sum(3 * g, 0.0), part(3 * g);
+  mpi::Pending sent;
+  for (int s = me; s < Q; s += P) {
+    std::ranges::fill(part, 0.0);
+    for (int y0 = row(s); y0 < row(s + 1); y0 += rows) {
+      const int nb = std::min(rows, row(s + 1) - y0);
+      reader.read_rows(y0, nb, std::span(block).first(info.row_floats() * nb));
+      per_channel([&](int c) {
+        channel_block(info, y0, nb, block.data(), valid.data(), c, a[c]);
+        cblas_dsyrk(CblasRowMajor, CblasUpper, CblasTrans, int(kk), nb * W, 1.0, a[c].data(),
+                    int(kk), 1.0, part.data() + c * g, int(kk));
+      });
+      rows_done += nb;
+      report(progress, 0.45 * rows_done / rows_mine, "A^T A");
+    }
+    sent.wait();  // the sum's last send has left before the sum changes
+    if (s == 0) {
+      sum.swap(part);
+    } else {
+      if (owner(s - 1) != me) mpi::recv(sum, owner(s - 1), s);
+      for (std::size_t k = 0; k < sum.size(); ++k) sum[k] += part[k];
+    }
+    // On to the next slice's process; the whole sum to the root.
+    const int to = s + 1 < Q ? owner(s + 1) : 0;
+    if (to != me) sent = mpi::isend(sum, to, s + 1);
+  }
+  sent.wait();
+  if (me == 0 && owner(Q - 1) != 0) mpi::recv(sum, owner(Q - 1), Q);
+  part = {};
+
+  // Top r eigenpairs, on the root. Row-major upper is column-major lower, the part Eigen's
+  // solver reads.
   TsvdModelData m;
   m.info = info;
   m.rank = r;
-  m.U.assign(3 * n * r, 0.0f);
-  m.S.assign(3 * std::size_t(r), 0.0f);
-  m.V.assign(3 * std::size_t(r) * kk, 0.0f);
-  std::vector<double> vt[3];  // [K^2][r] per channel: V^T / S (0 columns where S is 0)
-  per_channel([&](int c) {
-    const Eigen::Map<const Eigen::MatrixXd> g(gram[c].data(), Eigen::Index(kk), Eigen::Index(kk));
-    double total = 0;
-    for (std::size_t d = 0; d < kk; ++d) total += gram[c][d * kk + d];
-    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(g);
-    if (eig.info() != Eigen::Success)
-      throw Error("the eigen-decomposition of A^T A did not converge for channel " +
-                      std::to_string(c) + " of " + quote(reader.path().string()),
-                  "check the responses for extreme values");
-    const auto& lambda = eig.eigenvalues();  // ascending
-    const double top = std::max(0.0, lambda(Eigen::Index(kk) - 1));
-    double kept = 0;
-    vt[c].assign(kk * r, 0.0);
-    for (int j = 0; j < r; ++j) {
-      const Eigen::Index col = Eigen::Index(kk) - 1 - j;
-      const double l = std::max(0.0, lambda(col));
-      // Directions below the rounding of A^T A carry nothing: left out (S = 0).
-      if (!(l > top * 1e-14) || l == 0) continue;
-      kept += l;
-      Eigen::VectorXd v = eig.eigenvectors().col(col);
-      Eigen::Index at = 0;  // sign: the largest entry positive, for stable files
-      v.cwiseAbs().maxCoeff(&at);
-      if (v(at) < 0) v = -v;
-      const double s = std::sqrt(l);
-      m.S[c * r + j] = float(s);
-      for (std::size_t d = 0; d < kk; ++d) {
-        m.V[(c * r + j) * kk + d] = float(v(Eigen::Index(d)));
-        vt[c][d * r + j] = v(Eigen::Index(d)) / s;
+  std::vector<double> vt(3 * kk * r, 0.0);  // [3][K^2][r]: V^T / S (0 columns where S is 0)
+  if (me == 0) {
+    m.S.assign(3 * std::size_t(r), 0.0f);
+    m.V.assign(3 * std::size_t(r) * kk, 0.0f);
+    per_channel([&](int c) {
+      const double* gc = sum.data() + c * g;
+      const Eigen::Map<const Eigen::MatrixXd> gm(gc, Eigen::Index(kk), Eigen::Index(kk));
+      double total = 0;
+      for (std::size_t d = 0; d < kk; ++d) total += gc[d * kk + d];
+      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gm);
+      if (eig.info() != Eigen::Success)
+        throw Error("the eigen-decomposition of A^T A did not converge for channel " +
+                        std::to_string(c) + " of " + quote(reader.path().string()),
+                    "check the responses for extreme values");
+      const auto& lambda = eig.eigenvalues();  // ascending
+      const double top = std::max(0.0, lambda(Eigen::Index(kk) - 1));
+      double kept = 0;
+      double* vtc = vt.data() + c * kk * r;
+      for (int j = 0; j < r; ++j) {
+        const Eigen::Index col = Eigen::Index(kk) - 1 - j;
+        const double l = std::max(0.0, lambda(col));
+        // Directions below the rounding of A^T A carry nothing: left out (S = 0).
+        if (!(l > top * 1e-14) || l == 0) continue;
+        kept += l;
+        Eigen::VectorXd v = eig.eigenvectors().col(col);
+        Eigen::Index at = 0;  // sign: the largest entry positive, for stable files
+        v.cwiseAbs().maxCoeff(&at);
+        if (v(at) < 0) v = -v;
+        const double sv = std::sqrt(l);
+        m.S[c * r + j] = float(sv);
+        for (std::size_t d = 0; d < kk; ++d) {
+          m.V[(c * r + j) * kk + d] = float(v(Eigen::Index(d)));
+          vtc[d * r + j] = v(Eigen::Index(d)) / sv;
+        }
       }
-    }
-    m.captured[c] = total > 0 ? std::min(1.0, kept / total) : 1.0;
-  });
+      m.captured[c] = total > 0 ? std::min(1.0, kept / total) : 1.0;
+    });
+  }
+  sum = {};
+  mpi::broadcast(vt);
   report(progress, 0.55, "eigenvectors");
 
-  // Pass 2: U = A V / S.
+  // Pass 2: U = A V / S, each process its slices' rows; the root gathers them in slice order.
+  // A slice's rows of U as [3][rows W][r], on the root in place.
+  if (me == 0) m.U.assign(3 * n * r, 0.0f);
+  std::vector<std::vector<float>> pieces;  // elsewhere: this process's slices, in order
   std::vector<double> u[3];
-  for (int y0 = 0; y0 < info.height; y0 += rows) {
-    const int nb = std::min(rows, info.height - y0);
-    reader.read_rows(y0, nb, std::span(block).first(info.row_floats() * nb));
-    per_channel([&](int c) {
-      channel_block(info, y0, nb, block.data(), valid.data(), c, a[c]);
-      const int np = nb * W;
-      u[c].assign(std::size_t(np) * r, 0.0);
-      cblas_dgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, np, r, int(kk), 1.0, a[c].data(),
-                  int(kk), vt[c].data(), r, 0.0, u[c].data(), r);
-      float* out = m.U.data() + (c * n + std::size_t(y0) * W) * r;
-      for (std::size_t k = 0; k < u[c].size(); ++k) out[k] = float(u[c][k]);
-    });
-    report(progress, 0.55 + 0.45 * (y0 + nb) / info.height, "U");
+  rows_done = 0;
+  for (int s = me; s < Q; s += P) {
+    const std::size_t first = std::size_t(row(s)) * W,
+                      points = std::size_t(row(s + 1) - row(s)) * W;
+    if (me != 0) pieces.emplace_back(3 * points * r);
+    for (int y0 = row(s); y0 < row(s + 1); y0 += rows) {
+      const int nb = std::min(rows, row(s + 1) - y0);
+      reader.read_rows(y0, nb, std::span(block).first(info.row_floats() * nb));
+      per_channel([&](int c) {
+        channel_block(info, y0, nb, block.data(), valid.data(), c, a[c]);
+        const int np = nb * W;
+        u[c].assign(std::size_t(np) * r, 0.0);
+        cblas_dgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, np, r, int(kk), 1.0, a[c].data(),
+                    int(kk), vt.data() + c * kk * r, r, 0.0, u[c].data(), r);
+        const std::size_t at = std::size_t(y0) * W - first;
+        float* out = me == 0 ? m.U.data() + (c * n + first + at) * r
+                             : pieces.back().data() + (c * points + at) * r;
+        for (std::size_t k = 0; k < u[c].size(); ++k) out[k] = float(u[c][k]);
+      });
+      rows_done += nb;
+      report(progress, 0.55 + 0.45 * rows_done / rows_mine, "U");
+    }
+  }
+  if (me != 0) {
+    for (std::size_t k = 0; k < pieces.size(); ++k)
+      mpi::send(std::span<const float>(pieces[k]), 0, Q + 1 + me + int(k) * P);
+  } else {
+    std::vector<float> piece;
+    for (int s = 0; s < Q; ++s) {
+      if (owner(s) == 0) continue;
+      const std::size_t first = std::size_t(row(s)) * W,
+                        points = std::size_t(row(s + 1) - row(s)) * W;
+      piece.resize(3 * points * r);
+      mpi::recv(std::span<float>(piece), owner(s), Q + 1 + s);
+      for (int c = 0; c < 3; ++c)
+        std::copy_n(piece.data() + c * points * r, points * r, m.U.data() + (c * n + first) * r);
+    }
   }
   return m;
 }

@@ -17,9 +17,17 @@
 // (single-threaded dsyrk per channel, channels in parallel: the sums run in the same order
 // whatever the number of threads), its top r eigenpairs (Eigen's self-adjoint solver) give
 // V and S = sqrt(lambda), and a second pass over the responses gives U = A V / S. Memory: the
-// Gram matrices (3 K^4 doubles, 56 MB at K = 39), one row block and the model. The squared
-// singular values of A are those eigenvalues, so the rank r approximation is the exact one up
-// to the double-precision rounding of A^T A.
+// Gram matrices twice (3 K^4 doubles each, 56 MB at K = 39), one row block and the model. The
+// squared singular values of A are those eigenvalues, so the rank r approximation is the exact
+// one up to the double-precision rounding of A^T A.
+//
+// Processes (tl::mpi, under mpirun or srun): the grid rows are cut into min(H, 16) slices,
+// A^T A summed over each slice from zero and the slices' sums added in slice order, the same
+// additions for any number of processes P, so the model's bytes do not depend on P. Process
+// p reads and works on slices p, p + P, ...; the running sum goes from process to process with
+// the slices (3 K^4 doubles per slice), the root solves the eigenproblem and broadcasts V / S,
+// and each process's rows of U come back to the root, which holds the model. Up to 16
+// processes share the work; more wait.
 //
 // File model-tsvd/1 (docs/formats.md): /U float32 [3][N][r], /S float32 [3][r],
 // /V float32 [3][r][K][K]; root attributes schema, rank, captured [3] (fraction of each
@@ -41,10 +49,10 @@ namespace tl::factor {
 
 struct TsvdModelData {
   responses::Info info;
-  int rank = 0;                 // r
-  std::vector<float> U;         // [3][N][r], orthonormal columns (0 where S is 0)
-  std::vector<float> S;         // [3][r], decreasing, >= 0
-  std::vector<float> V;         // [3][r][K*K], orthonormal rows
+  int rank = 0;                             // r
+  std::vector<float> U;                     // [3][N][r], orthonormal columns (0 where S is 0)
+  std::vector<float> S;                     // [3][r], decreasing, >= 0
+  std::vector<float> V;                     // [3][r][K*K], orthonormal rows
   std::array<double, 3> captured{0, 0, 0};  // sum of kept S^2 / ||A_c||^2 (1 when A_c = 0)
 
   std::size_t points() const { return std::size_t(info.width) * info.height; }
@@ -68,7 +76,8 @@ struct TsvdOptions {
 // Fits the rank-r model of `r` (see above). Throws tl::Error for a rank outside
 // 1 .. min(N, K^2), for bad data in the responses (NaN, Inf, negative, named by the reader), a
 // damaged file; tl::Cancelled when `progress` asks to stop. Deterministic: the same bytes for
-// any number of threads.
+// any number of threads and of processes. Collective: every process of the world calls it;
+// the root's result is the model, the others' only its info and rank.
 TsvdModelData factor_tsvd(const responses::Reader& r, const TsvdOptions& opt = {},
                           const Progress& progress = {});
 

@@ -8,6 +8,7 @@
 #include "factor/model.h"
 #include "factor/tsvd.h"
 #include "io/manifest.h"
+#include "mpi/comm.h"
 #include "util/error.h"
 
 namespace fs = std::filesystem;
@@ -18,7 +19,9 @@ namespace {
 const char* kExamples =
     "  tsvd truth.h5 --rank 29 -o model-tsvd.h5\n"
     "  tsvd truth.h5 --match model-nmf.h5 -o model-tsvd.h5\n"
-    "      the largest rank whose model is no larger than model-nmf.h5's\n";
+    "      the largest rank whose model is no larger than model-nmf.h5's\n"
+    "  mpirun -np 4 tsvd responses.h5 --rank 29 -o model-tsvd.h5\n"
+    "      four processes share the work (docs/scaling.md); the same model\n";
 
 }  // namespace
 
@@ -29,6 +32,7 @@ int main(int argc, char** argv) {
                  "divided out. The baseline that nmf and svd-ga are compared with at equal "
                  "storage.",
                  kExamples);
+  tool.distribute();
   fs::path responses_path, match_path;
   factor::TsvdOptions opt;
   tool.app()
@@ -62,6 +66,8 @@ int main(int argc, char** argv) {
       opt.rank = m.size;
     }
     const factor::TsvdModelData model = factor::factor_tsvd(r, opt, tool.progress());
+    const io::Json processes = tool.processes_timing();
+    if (!mpi::root()) return;
     factor::write_tsvd_model(out, model);
 
     io::Manifest m = tool.manifest("model-tsvd/1");
@@ -82,9 +88,10 @@ int main(int argc, char** argv) {
                  {"original_bytes", info.bytes()},
                  {"compression_ratio", double(factored) / double(info.bytes())}};
     if (!match_path.empty()) m.stats()["matched_bytes"] = matched_bytes;
-    m.timing().update({
-        {"seconds",
-         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()}});
+    m.timing().update(
+        {{"seconds",
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()}});
+    m.timing().update(processes);
     m.write(io::manifest_path(out));
     tool.note("rank " + std::to_string(opt.rank) + ", " + std::to_string(factored) + " bytes (1/" +
               std::to_string(int(std::lround(double(info.bytes()) / double(factored)))) +

@@ -1,0 +1,68 @@
+#!/usr/bin/env bats
+# The factor tools under mpirun (tl::mpi, docs/scaling.md): the same model for any number of
+# processes, the root alone writes, a failing process ends them all, and a tool that does not
+# share its work refuses to run as several copies. Skipped in a build without MPI.
+
+load test_helper
+
+materials="$TL_SOURCE_DIR/examples/materials"
+
+setup() {
+  cd "$BATS_TEST_TMPDIR" || return 1
+  if [[ ${TL_MPI:-ON} == OFF ]]; then
+    skip "this build has no MPI (cmake -DTL_MPI=ON builds it)"
+  fi
+  mpiexec=${TL_MPIEXEC:-$(command -v mpirun || true)}
+  [[ -x $mpiexec ]] || skip "no mpirun: scripts/install-deps.sh installs openmpi-bin"
+  # More processes than cores, as root in CI, one thread each; no cross-memory attach, which
+  # containers often forbid.
+  launch=("$mpiexec" --oversubscribe --allow-run-as-root --mca btl_vader_single_copy_mechanism none
+    -x OMP_NUM_THREADS=1)
+  rig-sim truth "$materials/checker4.json" -o t.h5 -q
+}
+
+@test "tsvd: mpirun -np 1 to 4 writes the single-process model, byte for byte" {
+  run tsvd t.h5 --rank 6 -o one.h5 -q
+  assert_success
+  [[ $(jq -r '.timing.processes // "none"' one.h5.json) == none ]] || false
+  for p in 1 2 3 4; do
+    run "${launch[@]}" -np "$p" "$TL_BIN/tsvd" t.h5 --rank 6 -o "p$p.h5" -q
+    assert_success
+    cmp one.h5 "p$p.h5"
+    [[ $(jq -r .outputs[0].hash one.h5.json) == $(jq -r .outputs[0].hash "p$p.h5.json") ]] || false
+  done
+  # Each process's peak memory in the root's manifest.
+  [[ $(jq -r .timing.processes p4.h5.json) == 4 ]] || false
+  [[ $(jq -r '.timing.peak_rss_mb_per_process | length' p4.h5.json) == 4 ]] || false
+  jq -e '.timing.peak_rss_mb_per_process | all(. > 1)' p4.h5.json
+}
+
+@test "tsvd: more processes than slices of rows, shared unevenly or left idle" {
+  # 32 rows in 16 slices: 5 processes share them unevenly, 17 leave one idle.
+  run tsvd t.h5 --rank 3 -o one.h5 -q
+  assert_success
+  for p in 5 17; do
+    run "${launch[@]}" -np "$p" "$TL_BIN/tsvd" t.h5 --rank 3 -o "p$p.h5" -q
+    assert_success
+    cmp one.h5 "p$p.h5"
+  done
+}
+
+# Not tagged bad-input: the sanitized run (make test-sanitized) launches no processes.
+@test "bad input under mpirun: one error, no output; a tool that does not share refuses" {
+  head -c 100000 t.h5 > cut.h5
+  run "${launch[@]}" -np 2 "$TL_BIN/tsvd" cut.h5 --rank 6 -o x.h5
+  assert_failure
+  assert_output --partial "tsvd: error: 'cut.h5' is truncated"
+  [[ $(grep -c "tsvd: error:" <<< "$output") == 1 ]] || false
+  assert_not_exist x.h5
+  assert_not_exist x.h5.json
+  # A usage error is every process's: said once, exit 2.
+  run "${launch[@]}" -np 2 "$TL_BIN/tsvd" t.h5 --rank 0 -o x.h5
+  assert_failure
+  [[ $(grep -c "tsvd: error: --rank: 0 is out of range" <<< "$output") == 1 ]] || false
+  run "${launch[@]}" -np 2 "$TL_BIN/sss-info" t.h5
+  assert_failure
+  assert_output --partial "sss-info runs as one process, and 2 copies of it were started"
+  assert_output --partial "run it without mpirun or srun"
+}
