@@ -39,7 +39,10 @@ GRID_EXPOSURES ?= $(EXPOSURES)
 # EXPOSURE_PLAN: fixed (the bracket above) or white (cam-bracket --white: the longest exposure
 # planned from the white's capture, calib/flat.exr, where the mean pixel under the set's
 # brightest grid pattern reaches FILL of the full scale, at most GRID_LONGEST; brighter
-# multiplexed patterns get shorter brackets, the black captures the same one).
+# multiplexed patterns get shorter brackets, the black captures the same one). docs/multiplex.md:
+# with hadamard n = 15 the plan takes 0.45 of the fixed 2 s bracket's capture time for a median
+# error 1.00 to 1.07 times and a tail error 1.00 to 1.11 times the fixed one's; hence not the
+# default.
 EXPOSURE_PLAN ?= fixed
 FILL ?= 0.5
 PLAN_WHITE :=

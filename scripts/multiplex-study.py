@@ -58,9 +58,10 @@ def main():
     w("- The sensor (docs/rig.md, \"Against real sensors\"): 10 bits, read noise 0.8 DN = 12.8 e-,")
     w("  16 e-/DN, shot noise on, full well at the ADC's clip, 15.9 ke-; the read noise is on the")
     w("  high side of real sensors (ICX285 CCD 6-10 e-, IMX174 6.8 e-), which favours multiplexing.")
-    w("- Brackets double from 1/30 s to the longest exposure (`GRID_LONGEST`: 2 s, 0.5 s, 0.134 s:")
-    w("  7, 5 and 3 exposures); capture time is what the rig spent on the grid captures (the sum of")
-    w("  cam-bracket's `capture_s`: settle, exposures, 0.01 s readout each), not the tools' run time.")
+    w("- Brackets double from 1/30 s to the longest exposure (`GRID_LONGEST`: 2 s, 0.5 s, 0.134 s,")
+    w("  which the bracket's whole periods make 0.133 s: 7, 5 and 3 exposures); capture time is what")
+    w("  the rig spent on the grid captures (the sum of cam-bracket's `capture_s`: settle, exposures,")
+    w("  0.01 s readout each), not the tools' run time.")
     w("- `planned`: `EXPOSURE_PLAN=white` (cam-bracket --white, FILL 0.5): the bracket ends where the")
     w("  mean pixel under the set's brightest pattern reaches half the full scale by the white's")
     w("  capture, at most 2 s; every capture of the scene, the blacks too, gets that bracket.")
@@ -131,9 +132,9 @@ def main():
                 continue
             e, f = r["error"], h["error"]
             ratio = {k: e[k] / f[k] for k in ("median", "p95", "tail_median", "tail_p95")}
-            w(f"| {material}, {rig} | {r['longest_s']:g} s | {r['capture_s']:.0f} s | "
+            w(f"| {material}, {rig} | {longest(r):.3g} s | {r['capture_s']:.0f} s | "
               f"{ratio['median']:.2f} | {ratio['p95']:.2f} | {ratio['tail_median']:.2f} | {ratio['tail_p95']:.2f} |")
-            (wins_short if r["longest_s"] < 1 else loses_long).append((material, rig, r["longest_s"], ratio, e, f))
+            (wins_short if r["longest_s"] < 1 else loses_long).append((material, rig, longest(r), ratio, e, f))
     w("")
     plan_rows = []
     for (material, rig), rs in groups.items():
@@ -186,7 +187,7 @@ def main():
     if short:
         med = [x[3]["median"] for x in short]
         tail = [x[3]["tail_median"] for x in short]
-        w(f"With short brackets (longest {short[0][2]:g} s, 3 exposures) the median turns in hadamard's")
+        w(f"With short brackets (longest {short[0][2]:.3g} s, 3 exposures) the median turns in hadamard's")
         w(f"favour: none's median error is {min(med):.2f} to {max(med):.2f} times hadamard's, while its tail error")
         w(f"is {min(tail):.2f} to {max(tail):.2f} times, about even. There read noise weighs more, as the theory")
         w("of multiplexing assumes, and part of the code's gain shows; but those brackets are far less")
@@ -200,13 +201,20 @@ def main():
         tl = [r["error"]["tail_median"] / f["error"]["tail_median"] for _, _, r, f, _ in plan_rows]
         reach = [r for _, _, r, _, g in plan_rows
                  if r["error"]["median"] <= g["error"]["median"] and r["error"]["p95"] <= g["error"]["p95"]]
-        w(f"The white's exposure plan takes {min(tr):.2f} to {max(tr):.2f} of the fixed bracket's capture time")
-        w(f"for the same code; its median error is {min(mr):.2f} to {max(mr):.2f} times the fixed bracket's and its")
-        w(f"tail error {min(tl):.2f} to {max(tl):.2f} times. It saves the exposures that would saturate most of a")
-        w("multiplexed image, and with them the photons those exposures gave the pixels that stayed below")
-        w("saturation: the tails. " + (f"{len(reach)} planned run(s) reach none's median and p95." if reach else
-              "No planned run reaches none's median and p95 at 2 s, so the plan does not meet the"
-              " equal-accuracy target either."))
+        capped = sorted({r["group"] for _, _, r, f, _ in plan_rows if r["capture_s"] >= f["capture_s"]})
+        w(f"The white's exposure plan takes {min(tr):.2f} to {max(tr):.2f} of the fixed bracket's capture")
+        w(f"time for the same code; its median error is {min(mr):.2f} to {max(mr):.2f} times the fixed")
+        w(f"bracket's and its tail error {min(tl):.2f} to {max(tl):.2f} times. It saves the exposures that")
+        w("would saturate most of a multiplexed image, and with them the photons those exposures gave the")
+        w("pixels that stayed below saturation: the tails.")
+        if capped:
+            w("With n = " + ", ".join(map(str, capped)) + " a pattern lights so little that the plan reaches")
+            w("the 2 s cap: the fixed bracket, the same figures.")
+        w("So the plan trades tail accuracy for capture time and stays an option"
+          " (`EXPOSURE_PLAN=white`), not the default.")
+        w((f"{len(reach)} planned run(s) reach none's median and p95." if reach else
+           "No planned run reaches none's median and p95 at 2 s, so the plan does not meet the"
+           " equal-accuracy target either."))
         w("")
     w("Not measured here: the paper rig's scale; a group's offsets chosen so that no camera pixel")
     w("sees the peak of one of them in half the captures (they are spread over the S x S cell")
