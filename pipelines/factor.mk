@@ -118,7 +118,7 @@ $(FACTOR)/model-svdga.h5: $(RESPONSES) $(PARAMS)/svdga.json $(BIN)/svd-ga
 	@touch $@
 
 $(FACTOR)/model-tsvd.h5: $(RESPONSES) $(FACTOR)/model-nmf.h5 $(BIN)/tsvd
-	$(BIN)/tsvd $< --match $(FACTOR)/model-nmf.h5 -o $@ --overwrite --quiet
+	$(LAUNCH) $(BIN)/tsvd $< --match $(FACTOR)/model-nmf.h5 -o $@ --overwrite --quiet
 	@touch $@
 
 $(FACTOR)/eval/%.exr: $(FACTOR)/model-%.h5 $(RESPONSES) $(NATURAL_IMAGE) $(BIN)/sss-eval

@@ -213,11 +213,12 @@ int Tool::run(int argc, char** argv, const std::function<void()>& body) {
   struct Leave {
     ~Leave() { mpi::finalize(); }
   } leave;
-  // A usage error is the same on every process (the same options): the root says it and all
-  // exit. Any other error may be one process's alone while the rest wait for it, so the world
-  // is ended; a process other than the root waits a moment first, so that an error they all
-  // share is said once, by the root, whose abort ends the rest.
-  auto fail = [this](const std::string& message, int code, bool uniform) {
+  // An error in the options is the same on every process: the root says it and all exit.
+  // Any other, once the body runs, may be one process's alone while the rest wait for it (an
+  // output that exists on one machine's disk), so the world is ended; a process other than
+  // the root waits a moment first, so that an error they all share is said once, by the root,
+  // whose abort ends the rest.
+  auto fail = [this](const std::string& message, int code, bool uniform = false) {
     if (bar_) bar_->finish();
     if (mpi::size() == 1) {
       std::cerr << name_ << ": error: " << message << "\n";
@@ -250,7 +251,8 @@ int Tool::run(int argc, char** argv, const std::function<void()>& body) {
     } catch (const CLI::CallForVersion& e) {
       return mpi::root() ? app_.exit(e) : 0;
     } catch (const CLI::ParseError& e) {
-      return fail(std::string(e.what()) + "; run '" + name_ + " --help' for usage", 2, true);
+      return fail(std::string(e.what()) + "; run '" + name_ + " --help' for usage", 2,
+                  /*uniform=*/true);
     }
     if (auto* cfg = app_.get_config_ptr(); cfg && cfg->count() > 0)
       std_.params_file = cfg->as<std::string>();
@@ -258,23 +260,26 @@ int Tool::run(int argc, char** argv, const std::function<void()>& body) {
       std_.quiet = true;
       std_.progress = false;
     }
-    // The cores of a machine shared among the world's processes on it.
-    const int threads =
-        std_.threads > 0 ? std_.threads : std::max(1, omp_get_num_procs() / mpi::local_size());
+    // Every core this process may run on; the processes of a world on one machine share its
+    // cores unless the launcher bound each to its own (OpenMPI's default), which the count of
+    // cores this process may use already says.
+    int threads = std_.threads > 0 ? std_.threads : omp_get_num_procs();
+    if (std_.threads == 0 && omp_get_num_procs() == int(::sysconf(_SC_NPROCESSORS_ONLN)))
+      threads = std::max(1, threads / mpi::local_size());
     omp_set_num_threads(threads);
     cv::setNumThreads(threads);
     body();
     if (bar_) bar_->finish();
     return 0;
   } catch (const UsageError& e) {
-    return fail(e.message() + (e.hint().empty() ? "; run '" + name_ + " --help' for usage" : ""), 2,
-                true);
+    return fail(e.message() + (e.hint().empty() ? "; run '" + name_ + " --help' for usage" : ""),
+                2);
   } catch (const Error& e) {
-    return fail(e.message(), 1, false);
+    return fail(e.message(), 1);
   } catch (const std::bad_alloc&) {
-    return fail("out of memory; try a smaller problem or a memory budget option", 1, false);
+    return fail("out of memory; try a smaller problem or a memory budget option", 1);
   } catch (const std::exception& e) {
-    return fail(std::string("internal error: ") + e.what() + "; please report it", 1, false);
+    return fail(std::string("internal error: ") + e.what() + "; please report it", 1);
   }
 }
 

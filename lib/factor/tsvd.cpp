@@ -167,7 +167,8 @@ TsvdModelData factor_tsvd(const responses::Reader& reader, const TsvdOptions& op
 
   // Pass 1: Gram matrices A_c^T A_c (upper triangle, row-major; [3][K^2][K^2]). Each slice's
   // from zero, then added to the running sum, which travels on to the next slice's process.
-  std::vector<double> sum(3 * g, 0.0), part(3 * g);
+  // (A process without a slice, one of more than Q, holds neither; the root holds the sum.)
+  std::vector<double> sum(me < Q ? 3 * g : 0, 0.0), part(me < Q ? 3 * g : 0);
   mpi::Pending sent;
   for (int s = me; s < Q; s += P) {
     std::ranges::fill(part, 0.0);
@@ -189,59 +190,83 @@ TsvdModelData factor_tsvd(const responses::Reader& reader, const TsvdOptions& op
       if (owner(s - 1) != me) mpi::recv(sum, owner(s - 1), s);
       for (std::size_t k = 0; k < sum.size(); ++k) sum[k] += part[k];
     }
-    // On to the next slice's process; the whole sum to the root.
-    const int to = s + 1 < Q ? owner(s + 1) : 0;
-    if (to != me) sent = mpi::isend(sum, to, s + 1);
+    // On to the next slice's process.
+    if (s + 1 < Q && owner(s + 1) != me) sent = mpi::isend(sum, owner(s + 1), s + 1);
   }
   sent.wait();
-  if (me == 0 && owner(Q - 1) != 0) mpi::recv(sum, owner(Q - 1), Q);
   part = {};
 
-  // Top r eigenpairs, on the root. Row-major upper is column-major lower, the part Eigen's
-  // solver reads.
+  // Top r eigenpairs of channel c, on process c mod P (the three in parallel where there are
+  // three processes), which gets its Gram matrix from the last slice's. Row-major upper is
+  // column-major lower, the part Eigen's solver reads. Each channel's result, packed as
+  // [captured, S (r), V (r K^2), V^T / S (K^2 r)], goes from its solver to every process.
+  const int last = owner(Q - 1);
+  auto solver = [&](int c) { return c % P; };
+  std::vector<double> gram[3];
+  for (int c = 0; c < 3; ++c) {
+    const auto channel = std::span<const double>(sum).subspan(c * g, me == last ? g : 0);
+    if (me == last && solver(c) != me) mpi::send(channel, solver(c), Q + c);
+    if (me == solver(c)) {
+      gram[c].resize(g);
+      if (me == last)
+        std::ranges::copy(channel, gram[c].begin());
+      else
+        mpi::recv(gram[c], last, Q + c);
+    }
+  }
+  sum = {};
+  const std::size_t pack = 1 + r + 2 * kk * r;
+  std::vector<double> result(3 * pack, 0.0);
+  per_channel([&](int c) {
+    if (solver(c) != me) return;
+    const double* gc = gram[c].data();
+    const Eigen::Map<const Eigen::MatrixXd> gm(gc, Eigen::Index(kk), Eigen::Index(kk));
+    double total = 0;
+    for (std::size_t d = 0; d < kk; ++d) total += gc[d * kk + d];
+    const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gm);
+    if (eig.info() != Eigen::Success)
+      throw Error("the eigen-decomposition of A^T A did not converge for channel " +
+                      std::to_string(c) + " of " + quote(reader.path().string()),
+                  "check the responses for extreme values");
+    gram[c] = {};
+    const auto& lambda = eig.eigenvalues();  // ascending
+    const double top = std::max(0.0, lambda(Eigen::Index(kk) - 1));
+    double kept = 0;
+    double* out = result.data() + c * pack;
+    double *sc = out + 1, *vc = sc + r, *vtc = vc + r * kk;
+    for (int j = 0; j < r; ++j) {
+      const Eigen::Index col = Eigen::Index(kk) - 1 - j;
+      const double l = std::max(0.0, lambda(col));
+      // Directions below the rounding of A^T A carry nothing: left out (S = 0).
+      if (!(l > top * 1e-14) || l == 0) continue;
+      kept += l;
+      Eigen::VectorXd v = eig.eigenvectors().col(col);
+      Eigen::Index at = 0;  // sign: the largest entry positive, for stable files
+      v.cwiseAbs().maxCoeff(&at);
+      if (v(at) < 0) v = -v;
+      const double sv = std::sqrt(l);
+      sc[j] = sv;
+      for (std::size_t d = 0; d < kk; ++d) {
+        vc[j * kk + d] = v(Eigen::Index(d));
+        vtc[d * r + j] = v(Eigen::Index(d)) / sv;
+      }
+    }
+    out[0] = total > 0 ? std::min(1.0, kept / total) : 1.0;
+  });
+  for (int c = 0; c < 3; ++c) mpi::broadcast(std::span(result).subspan(c * pack, pack), solver(c));
   TsvdModelData m;
   m.info = info;
   m.rank = r;
-  std::vector<double> vt(3 * kk * r, 0.0);  // [3][K^2][r]: V^T / S (0 columns where S is 0)
-  if (me == 0) {
-    m.S.assign(3 * std::size_t(r), 0.0f);
-    m.V.assign(3 * std::size_t(r) * kk, 0.0f);
-    per_channel([&](int c) {
-      const double* gc = sum.data() + c * g;
-      const Eigen::Map<const Eigen::MatrixXd> gm(gc, Eigen::Index(kk), Eigen::Index(kk));
-      double total = 0;
-      for (std::size_t d = 0; d < kk; ++d) total += gc[d * kk + d];
-      const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gm);
-      if (eig.info() != Eigen::Success)
-        throw Error("the eigen-decomposition of A^T A did not converge for channel " +
-                        std::to_string(c) + " of " + quote(reader.path().string()),
-                    "check the responses for extreme values");
-      const auto& lambda = eig.eigenvalues();  // ascending
-      const double top = std::max(0.0, lambda(Eigen::Index(kk) - 1));
-      double kept = 0;
-      double* vtc = vt.data() + c * kk * r;
-      for (int j = 0; j < r; ++j) {
-        const Eigen::Index col = Eigen::Index(kk) - 1 - j;
-        const double l = std::max(0.0, lambda(col));
-        // Directions below the rounding of A^T A carry nothing: left out (S = 0).
-        if (!(l > top * 1e-14) || l == 0) continue;
-        kept += l;
-        Eigen::VectorXd v = eig.eigenvectors().col(col);
-        Eigen::Index at = 0;  // sign: the largest entry positive, for stable files
-        v.cwiseAbs().maxCoeff(&at);
-        if (v(at) < 0) v = -v;
-        const double sv = std::sqrt(l);
-        m.S[c * r + j] = float(sv);
-        for (std::size_t d = 0; d < kk; ++d) {
-          m.V[(c * r + j) * kk + d] = float(v(Eigen::Index(d)));
-          vtc[d * r + j] = v(Eigen::Index(d)) / sv;
-        }
-      }
-      m.captured[c] = total > 0 ? std::min(1.0, kept / total) : 1.0;
-    });
+  std::vector<double> vt(3 * kk * r);  // [3][K^2][r]: V^T / S (0 columns where S is 0)
+  for (int c = 0; c < 3; ++c) {
+    const double* in = result.data() + c * pack;
+    std::copy_n(in + 1 + r + r * kk, kk * r, vt.data() + c * kk * r);
+    if (me != 0) continue;
+    m.captured[c] = in[0];
+    for (int j = 0; j < r; ++j) m.S.push_back(float(in[1 + j]));
+    for (std::size_t k = 0; k < r * kk; ++k) m.V.push_back(float(in[1 + r + k]));
   }
-  sum = {};
-  mpi::broadcast(vt);
+  result = {};
   report(progress, 0.55, "eigenvectors");
 
   // Pass 2: U = A V / S, each process its slices' rows; the root gathers them in slice order.
@@ -274,7 +299,7 @@ TsvdModelData factor_tsvd(const responses::Reader& reader, const TsvdOptions& op
   }
   if (me != 0) {
     for (std::size_t k = 0; k < pieces.size(); ++k)
-      mpi::send(std::span<const float>(pieces[k]), 0, Q + 1 + me + int(k) * P);
+      mpi::send(std::span<const float>(pieces[k]), 0, Q + 3 + me + int(k) * P);
   } else {
     std::vector<float> piece;
     for (int s = 0; s < Q; ++s) {
@@ -282,7 +307,7 @@ TsvdModelData factor_tsvd(const responses::Reader& reader, const TsvdOptions& op
       const std::size_t first = std::size_t(row(s)) * W,
                         points = std::size_t(row(s + 1) - row(s)) * W;
       piece.resize(3 * points * r);
-      mpi::recv(std::span<float>(piece), owner(s), Q + 1 + s);
+      mpi::recv(std::span<float>(piece), owner(s), Q + 3 + s);
       for (int c = 0; c < 3; ++c)
         std::copy_n(piece.data() + c * points * r, points * r, m.U.data() + (c * n + first) * r);
     }

@@ -24,10 +24,11 @@
 // Processes (tl::mpi, under mpirun or srun): the grid rows are cut into min(H, 16) slices,
 // A^T A summed over each slice from zero and the slices' sums added in slice order, the same
 // additions for any number of processes P, so the model's bytes do not depend on P. Process
-// p reads and works on slices p, p + P, ...; the running sum goes from process to process with
-// the slices (3 K^4 doubles per slice), the root solves the eigenproblem and broadcasts V / S,
-// and each process's rows of U come back to the root, which holds the model. Up to 16
-// processes share the work; more wait.
+// p reads and works on slices p, p + P, ...; the running sum goes from process to process
+// with the slices (3 K^4 doubles per slice). Channel c's eigenproblem is solved on process
+// c mod P, which broadcasts its V, S and V / S; each process's rows of U come back to the
+// root, which holds the model. The speed is set by ceil(16 / P) slices per process and three
+// eigenproblems, one per process at most (docs/scaling.md).
 //
 // File model-tsvd/1 (docs/formats.md): /U float32 [3][N][r], /S float32 [3][r],
 // /V float32 [3][r][K][K]; root attributes schema, rank, captured [3] (fraction of each

@@ -29,8 +29,8 @@ void finalize();
 // environment says (1 when it does not), both before init.
 bool launched();
 int launched_size();
-// The number of this world's processes on this machine (OMPI_COMM_WORLD_LOCAL_SIZE,
-// SLURM_NTASKS_PER_NODE), at least 1: the cores are divided among them.
+// The number of this world's processes on this machine (1 alone): the cores are divided among
+// them where the launcher did not bind each to its own.
 int local_size();
 
 int rank();

@@ -14,7 +14,7 @@ namespace tl::mpi {
 namespace {
 
 bool joined = false;
-int world_rank = 0, world_size = 1;
+int world_rank = 0, world_size = 1, machine_size = 1;
 
 void check(int rc, const char* what) {
   if (rc == MPI_SUCCESS) return;
@@ -41,12 +41,24 @@ void init(int& argc, char**& argv) {
     // Threads (OpenMP, OpenBLAS) run between the calls, never inside them: FUNNELED suffices.
     int provided = 0;
     check(MPI_Init_thread(&argc, &argv, MPI_THREAD_FUNNELED, &provided), "MPI_Init_thread");
+    if (provided < MPI_THREAD_FUNNELED) {
+      MPI_Finalize();
+      throw Error("this MPI library cannot be called from a program that runs threads",
+                  "use an MPI built with thread support (Debian's OpenMPI is)");
+    }
   }
   joined = true;
   // Errors come back as codes and become tl::Error, not a silent abort inside MPI.
   MPI_Comm_set_errhandler(MPI_COMM_WORLD, MPI_ERRORS_RETURN);
   MPI_Comm_rank(MPI_COMM_WORLD, &world_rank);
   MPI_Comm_size(MPI_COMM_WORLD, &world_size);
+  // The processes that share this machine's memory: those the cores are divided among.
+  MPI_Comm machine = MPI_COMM_NULL;
+  check(MPI_Comm_split_type(MPI_COMM_WORLD, MPI_COMM_TYPE_SHARED, world_rank, MPI_INFO_NULL,
+                            &machine),
+        "MPI_Comm_split_type");
+  MPI_Comm_size(machine, &machine_size);
+  MPI_Comm_free(&machine);
 }
 
 void finalize() {

@@ -48,6 +48,24 @@ setup() {
   done
 }
 
+@test "pipelines/factor.mk LAUNCH runs tsvd under mpirun: the same model, nothing re-run" {
+  factor=(-f "$TL_SOURCE_DIR/pipelines/factor.mk" BIN="$TL_BIN" RESPONSES=t.h5 OUT=out CLUSTERS=1
+    TERMS=4)
+  run make "${factor[@]}" out/factor/model-tsvd.h5
+  assert_success
+  cp out/factor/model-tsvd.h5 one.h5
+  rm out/factor/model-tsvd.h5 out/factor/model-tsvd.h5.json
+  run make "${factor[@]}" out/factor/model-tsvd.h5 LAUNCH="${launch[*]} -np 3"
+  assert_success
+  assert_output --partial "-np 3 $TL_BIN/tsvd t.h5"
+  [[ $(grep -c "bin/nmf" <<< "$output") == 0 ]] || false
+  cmp one.h5 out/factor/model-tsvd.h5
+  [[ $(jq -r .timing.processes out/factor/model-tsvd.h5.json) == 3 ]] || false
+  # Another launcher is not a change: nothing to do with or without it.
+  run make -q "${factor[@]}" out/factor/model-tsvd.h5
+  assert_success
+}
+
 # Not tagged bad-input: the sanitized run (make test-sanitized) launches no processes.
 @test "bad input under mpirun: one error, no output; a tool that does not share refuses" {
   head -c 100000 t.h5 > cut.h5
@@ -61,6 +79,16 @@ setup() {
   run "${launch[@]}" -np 2 "$TL_BIN/tsvd" t.h5 --rank 0 -o x.h5
   assert_failure
   [[ $(grep -c "tsvd: error: --rank: 0 is out of range" <<< "$output") == 1 ]] || false
+  # An error on one process alone (its machine's disk holds the output) ends them all.
+  mkdir a b
+  cp t.h5 a/
+  cp t.h5 b/
+  touch b/x.h5
+  run timeout 120 "${launch[@]}" -np 1 --wdir "$PWD/a" "$TL_BIN/tsvd" t.h5 --rank 3 -o x.h5 : \
+    -np 1 --wdir "$PWD/b" "$TL_BIN/tsvd" t.h5 --rank 3 -o x.h5
+  assert_failure 2
+  assert_output --partial "tsvd: error: process 1: output 'x.h5' exists"
+  assert_not_exist a/x.h5
   run "${launch[@]}" -np 2 "$TL_BIN/sss-info" t.h5
   assert_failure
   assert_output --partial "sss-info runs as one process, and 2 copies of it were started"
