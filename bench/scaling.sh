@@ -30,6 +30,7 @@ truth=$OUT/truth.h5
 # tool | its arguments after the responses
 TOOLS=(
   "tsvd|--rank 29"
+  "cluster|--clusters 2"
 )
 
 echo "| tool | processes | seconds | peak memory per process (MB) | same model | load before, after | cores |"

@@ -100,7 +100,7 @@ report: $(OUT)/report.json
 
 $(FACTOR)/clusters.h5: $(RESPONSES) $(PARAMS)/cluster.json $(BIN)/cluster
 	@mkdir -p $(@D)
-	$(BIN)/cluster --params $(PARAMS)/cluster.json $< -o $@ --overwrite --quiet
+	$(LAUNCH) $(BIN)/cluster --params $(PARAMS)/cluster.json $< -o $@ --overwrite --quiet
 	@touch $@
 
 $(FACTOR)/model-nmf.h5: $(RESPONSES) $(FACTOR)/clusters.h5 $(PARAMS)/nmf.json $(BIN)/nmf

@@ -6,6 +6,8 @@
 #include <numeric>
 #include <opencv2/core.hpp>
 
+#include "mpi/comm.h"
+#include "mpi/slices.h"
 #include "util/error.h"
 
 namespace tl::factor {
@@ -176,17 +178,25 @@ std::vector<float> radial_features(const responses::Reader& rd, const FeatureOpt
   const std::size_t per_point = info.window() * 3;
   std::vector<float> features(std::size_t(info.width) * info.height * f);
   const int block = block_rows(info);
+  // Each process its slices of rows (mpi/slices.h); the root gathers them.
+  const mpi::RowSlices slices(info.height);
+  const int rows_mine = slices.rows_mine();
+  int rows_done = 0;
   std::vector<float> buf;
-  for (int y = 0; y < info.height; y += block) {
-    const int n = std::min(block, info.height - y);
-    buf.resize(info.row_floats() * n);
-    rd.read_rows(y, n, buf);
-    const long points = long(n) * info.width;
-    float* dst = features.data() + std::size_t(y) * info.width * f;
+  for (const int s : slices.mine())
+    for (int y = slices.begin(s); y < slices.end(s); y += block) {
+      const int n = std::min(block, slices.end(s) - y);
+      buf.resize(info.row_floats() * n);
+      rd.read_rows(y, n, buf);
+      const long points = long(n) * info.width;
+      float* dst = features.data() + std::size_t(y) * info.width * f;
 #pragma omp parallel for schedule(static)
-    for (long p = 0; p < points; ++p) sampler.feature(buf.data() + p * per_point, opt, dst + p * f);
-    report(progress, double(y + n) / info.height, "features");
-  }
+      for (long p = 0; p < points; ++p)
+        sampler.feature(buf.data() + p * per_point, opt, dst + p * f);
+      rows_done += n;
+      report(progress, double(rows_done) / rows_mine, "features");
+    }
+  mpi::gather_rows(slices, features, std::size_t(info.width) * f);
   return features;
 }
 
@@ -289,12 +299,19 @@ ClusterRun cluster_responses(const responses::Reader& rd, const ClusterOptions& 
   c.features = radial_features(rd, opt.feature, scaled(progress, 0.0, 0.45));
   const std::vector<std::uint8_t> valid = rd.valid();
   report(progress, 0.45, "k-means");
+  // k-means on the root (OpenCV's, over every point's feature), its labels to every process.
   KMeansResult km;
-  try {
-    km = kmeans(c.features, f, valid, opt.kmeans);
-  } catch (const Error& e) {
-    throw Error(quote(rd.path().string()) + ": " + e.what(), e.hint());
+  if (mpi::root()) {
+    try {
+      km = kmeans(c.features, f, valid, opt.kmeans);
+    } catch (const Error& e) {
+      throw Error(quote(rd.path().string()) + ": " + e.what(), e.hint());
+    }
+  } else {
+    km.labels.resize(c.points());
+    c.features = {};
   }
+  mpi::broadcast(km.labels);
   c.labels = std::move(km.labels);
   run.sizes = std::move(km.sizes);
   run.compactness = km.compactness;

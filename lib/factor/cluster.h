@@ -75,6 +75,8 @@ void radial_feature(std::span<const float> response, int kernel_size, const Feat
 
 // Features of every response of the file, [H][W][F], read in row blocks (memory: the features
 // and one block). Throws tl::Error for bad data (NaN, Inf, negative values) or a damaged file.
+// Collective (tl::mpi): each process computes its slices of rows (mpi/slices.h) and the root
+// gathers them; elsewhere only the process's own rows are filled.
 std::vector<float> radial_features(const responses::Reader& rd, const FeatureOptions& opt,
                                    const Progress& progress = {});
 
@@ -133,6 +135,10 @@ struct ClusterRun {
 // (factor/clusters.h, cluster_kernels). Reads the responses twice, in row blocks.
 // Throws tl::Error for invalid options, fewer valid points than clusters, bad data (NaN, Inf,
 // negative values) or a damaged file; tl::Cancelled when `progress` asks to stop.
+// Collective (tl::mpi): the processes share the features and the kernels by slices of rows,
+// k-means runs on the root and its labels go to every process; the root's result is the
+// run, the others' lack the features, sizes and compactness. The same bytes for any number
+// of processes.
 ClusterRun cluster_responses(const responses::Reader& rd, const ClusterOptions& opt,
                              const Progress& progress = {});
 

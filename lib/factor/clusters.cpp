@@ -5,6 +5,8 @@
 
 #include "io/h5.h"
 #include "io/h5_memory.h"
+#include "mpi/comm.h"
+#include "mpi/slices.h"
 #include "util/error.h"
 
 namespace tl::factor {
@@ -156,48 +158,70 @@ std::vector<float> cluster_kernels(const responses::Reader& r,
   const int K = info.kernel_size, half = K / 2, W = info.width;
   const std::size_t win = info.window(), per_point = win * 3;
   const bool use_max = mode == "max";
-  std::vector<double> sum(std::size_t(count) * per_point, 0.0);
-  std::vector<std::uint64_t> members(std::size_t(count) * win, 0);  // per cluster and offset
-  std::vector<float> peak(std::size_t(count) * per_point, 0.0f);
   const std::vector<std::uint8_t> valid = r.valid();
 
+  // Per cluster and offset: the sum of the members' values, their maximum, and their count,
+  // side by side in doubles ([sum: count x per_point][peak: count x per_point][members: count x
+  // win]; counts and float maxima are exact in doubles), summed slice by slice among the
+  // processes (mpi/slices.h) so that the sums do not depend on their number.
+  const std::size_t values = std::size_t(count) * per_point, counts = std::size_t(count) * win;
   const int rows = static_cast<int>(
       std::clamp<std::size_t>(kBlockBytes / (info.row_floats() * sizeof(float)), 1, info.height));
   std::vector<float> block(std::size_t(rows) * info.row_floats());
-  for (int y0 = 0; y0 < info.height; y0 += rows) {
-    const int nrows = std::min(rows, info.height - y0);
-    r.read_rows(y0, nrows, std::span<float>(block.data(), std::size_t(nrows) * info.row_floats()));
-    // Each thread owns window offsets and walks the points in order, so every sum is formed
-    // in the same order whatever the thread count.
+  const mpi::RowSlices slices(info.height);
+  int rows_done = 0;
+  const int rows_mine = slices.rows_mine();
+  std::vector<double> acc;
+  auto add_slice = [&](int s, std::span<double> part) {
+    double* sum = part.data();
+    double* peak = sum + values;
+    double* members = peak + values;
+    for (int y0 = slices.begin(s); y0 < slices.end(s); y0 += rows) {
+      const int nrows = std::min(rows, slices.end(s) - y0);
+      r.read_rows(y0, nrows,
+                  std::span<float>(block.data(), std::size_t(nrows) * info.row_floats()));
+      // Each thread owns window offsets and walks the points in order, so every sum is formed
+      // in the same order whatever the thread count.
 #pragma omp parallel for schedule(static)
-    for (int k = 0; k < static_cast<int>(win); ++k) {
-      const int dy = k / K - half, dx = k % K - half;
-      for (int y = y0; y < y0 + nrows; ++y) {
-        if (y + dy < 0 || y + dy >= info.height) continue;
-        for (int x = std::max(0, -dx); x < std::min(W, W - dx); ++x) {
-          const std::size_t p = std::size_t(y) * W + x;
-          const std::int32_t l = labels[p];
-          if (l < 0 || !valid[p]) continue;
-          const float* v = block.data() + (std::size_t(y - y0) * W + x) * per_point + k * 3;
-          const std::size_t at = std::size_t(l) * per_point + k * 3;
-          for (int c = 0; c < 3; ++c) {
-            sum[at + c] += v[c];
-            peak[at + c] = std::max(peak[at + c], v[c]);
+      for (int k = 0; k < static_cast<int>(win); ++k) {
+        const int dy = k / K - half, dx = k % K - half;
+        for (int y = y0; y < y0 + nrows; ++y) {
+          if (y + dy < 0 || y + dy >= info.height) continue;
+          for (int x = std::max(0, -dx); x < std::min(W, W - dx); ++x) {
+            const std::size_t p = std::size_t(y) * W + x;
+            const std::int32_t l = labels[p];
+            if (l < 0 || !valid[p]) continue;
+            const float* v = block.data() + (std::size_t(y - y0) * W + x) * per_point + k * 3;
+            const std::size_t at = std::size_t(l) * per_point + k * 3;
+            for (int c = 0; c < 3; ++c) {
+              sum[at + c] += v[c];
+              peak[at + c] = std::max(peak[at + c], double(v[c]));
+            }
+            members[std::size_t(l) * win + k] += 1;
           }
-          ++members[std::size_t(l) * win + k];
         }
       }
+      rows_done += nrows;
+      report(progress, double(rows_done) / rows_mine, "cluster kernels");
     }
-    report(progress, double(y0 + nrows) / info.height, "cluster kernels");
-  }
+  };
+  auto combine = [&](std::span<double> into, std::span<const double> part) {
+    for (std::size_t k = 0; k < values; ++k) into[k] += part[k];
+    for (std::size_t k = values; k < 2 * values; ++k) into[k] = std::max(into[k], part[k]);
+    for (std::size_t k = 2 * values; k < 2 * values + counts; ++k) into[k] += part[k];
+  };
+  const int last = mpi::ordered_sum(slices, acc, 2 * values + counts, add_slice, combine);
+  acc.resize(2 * values + counts);
+  mpi::broadcast(acc, last);
 
-  std::vector<float> g(std::size_t(count) * per_point, 0.0f);
+  std::vector<float> g(values, 0.0f);
+  const double *sum = acc.data(), *peak = sum + values, *members = peak + values;
   for (int l = 0; l < count; ++l)
     for (std::size_t k = 0; k < win; ++k) {
-      const std::uint64_t m = members[std::size_t(l) * win + k];
+      const double m = members[std::size_t(l) * win + k];
       for (int c = 0; c < 3; ++c) {
         const std::size_t at = std::size_t(l) * per_point + k * 3 + c;
-        g[at] = m == 0 ? 0.0f : use_max ? peak[at] : static_cast<float>(sum[at] / double(m));
+        g[at] = m == 0 ? 0.0f : use_max ? float(peak[at]) : static_cast<float>(sum[at] / m);
       }
     }
   floor_kernels(g, count, K, eps);

@@ -65,8 +65,10 @@ Clusters read_clusters(const std::filesystem::path& path);
 // Only the measured support enters (xi + d inside the grid), so kernels match what the
 // factorisation fits. A cluster and channel whose responses are all zero (or a cluster
 // without members) gets a flat kernel of 1: G stays positive and the factors fit the zeros.
-// Deterministic: the same result for any number of threads. Throws tl::Error for labels of
-// the wrong size or out of range, count < 1, an unknown mode or eps < 0 (and what read_rows
+// Deterministic: the same result for any number of threads and of processes (tl::mpi: the
+// sums are formed in fixed slices of rows, mpi/slices.h). Collective: every process of the
+// world calls it, reads its slices and gets the kernels. Throws tl::Error for labels of the
+// wrong size or out of range, count < 1, an unknown mode or eps < 0 (and what read_rows
 // throws for bad data).
 std::vector<float> cluster_kernels(const responses::Reader& r,
                                    const std::vector<std::int32_t>& labels, int count,

@@ -9,14 +9,15 @@
 
 #include "io/h5.h"
 #include "mpi/comm.h"
+#include "mpi/slices.h"
 #include "util/error.h"
 
 namespace tl::factor {
 namespace {
 
 constexpr const char* kSchema = "model-tsvd/1";
-// The Gram pass's slices of grid rows (factor/tsvd.h): up to this many processes share it.
-constexpr int kSlices = 16;
+// The tag of channel c's Gram matrix on its way to its solver (mpi/slices.h's are below).
+constexpr int kGramTag = 8192;
 
 // Channel c of grid rows [y0, y0 + n) as the (n W) x K^2 matrix A_c, row-major, double: 0
 // outside the support and on rows of points that are not valid.
@@ -151,29 +152,18 @@ TsvdModelData factor_tsvd(const responses::Reader& reader, const TsvdOptions& op
   openblas_set_num_threads(1);
   omp_set_num_threads(omp_threads);
 
-  // The grid rows in slices (see factor/tsvd.h): slice s is rows [row(s), row(s + 1)), worked
-  // on by process s mod P.
+  // The grid rows in slices (mpi/slices.h), shared among the processes.
   const int P = mpi::size(), me = mpi::rank();
-  const int Q = std::min(info.height, kSlices);
-  auto row = [&](int s) { return int(std::int64_t(s) * info.height / Q); };
-  auto owner = [&](int s) { return s % P; };
+  const mpi::RowSlices slices(info.height);
   const std::size_t g = kk * kk;
   int rows_done = 0;  // this process's, for the progress
-  const int rows_mine = [&] {
-    int n = 0;
-    for (int s = me; s < Q; s += P) n += row(s + 1) - row(s);
-    return std::max(n, 1);
-  }();
+  const int rows_mine = slices.rows_mine();
 
-  // Pass 1: Gram matrices A_c^T A_c (upper triangle, row-major; [3][K^2][K^2]). Each slice's
-  // from zero, then added to the running sum, which travels on to the next slice's process.
-  // (A process without a slice, one of more than Q, holds neither; the root holds the sum.)
-  std::vector<double> sum(me < Q ? 3 * g : 0, 0.0), part(me < Q ? 3 * g : 0);
-  mpi::Pending sent;
-  for (int s = me; s < Q; s += P) {
-    std::ranges::fill(part, 0.0);
-    for (int y0 = row(s); y0 < row(s + 1); y0 += rows) {
-      const int nb = std::min(rows, row(s + 1) - y0);
+  // Pass 1: Gram matrices A_c^T A_c (upper triangle, row-major; [3][K^2][K^2]).
+  std::vector<double> sum;
+  const int last = mpi::ordered_sum(slices, sum, 3 * g, [&](int s, std::span<double> part) {
+    for (int y0 = slices.begin(s); y0 < slices.end(s); y0 += rows) {
+      const int nb = std::min(rows, slices.end(s) - y0);
       reader.read_rows(y0, nb, std::span(block).first(info.row_floats() * nb));
       per_channel([&](int c) {
         channel_block(info, y0, nb, block.data(), valid.data(), c, a[c]);
@@ -183,35 +173,24 @@ TsvdModelData factor_tsvd(const responses::Reader& reader, const TsvdOptions& op
       rows_done += nb;
       report(progress, 0.45 * rows_done / rows_mine, "A^T A");
     }
-    sent.wait();  // the sum's last send has left before the sum changes
-    if (s == 0) {
-      sum.swap(part);
-    } else {
-      if (owner(s - 1) != me) mpi::recv(sum, owner(s - 1), s);
-      for (std::size_t k = 0; k < sum.size(); ++k) sum[k] += part[k];
-    }
-    // On to the next slice's process.
-    if (s + 1 < Q && owner(s + 1) != me) sent = mpi::isend(sum, owner(s + 1), s + 1);
-  }
-  sent.wait();
-  part = {};
+  });
 
   // Top r eigenpairs of channel c, on process c mod P (the three in parallel where there are
   // three processes), which gets its Gram matrix from the last slice's. Row-major upper is
   // column-major lower, the part Eigen's solver reads. Each channel's result, packed as
   // [captured, S (r), V (r K^2), V^T / S (K^2 r)], goes from its solver to every process.
-  const int last = owner(Q - 1);
   auto solver = [&](int c) { return c % P; };
   std::vector<double> gram[3];
   for (int c = 0; c < 3; ++c) {
-    const auto channel = std::span<const double>(sum).subspan(c * g, me == last ? g : 0);
-    if (me == last && solver(c) != me) mpi::send(channel, solver(c), Q + c);
+    const auto channel =
+        me == last ? std::span<const double>(sum).subspan(c * g, g) : std::span<const double>();
+    if (me == last && solver(c) != me) mpi::send(channel, solver(c), kGramTag + c);
     if (me == solver(c)) {
       gram[c].resize(g);
       if (me == last)
         std::ranges::copy(channel, gram[c].begin());
       else
-        mpi::recv(gram[c], last, Q + c);
+        mpi::recv(gram[c], last, kGramTag + c);
     }
   }
   sum = {};
@@ -269,18 +248,13 @@ TsvdModelData factor_tsvd(const responses::Reader& reader, const TsvdOptions& op
   result = {};
   report(progress, 0.55, "eigenvectors");
 
-  // Pass 2: U = A V / S, each process its slices' rows; the root gathers them in slice order.
-  // A slice's rows of U as [3][rows W][r], on the root in place.
-  if (me == 0) m.U.assign(3 * n * r, 0.0f);
-  std::vector<std::vector<float>> pieces;  // elsewhere: this process's slices, in order
+  // Pass 2: U = A V / S, each process its slices' rows; the root gathers them.
+  m.U.assign(3 * n * r, 0.0f);
   std::vector<double> u[3];
   rows_done = 0;
-  for (int s = me; s < Q; s += P) {
-    const std::size_t first = std::size_t(row(s)) * W,
-                      points = std::size_t(row(s + 1) - row(s)) * W;
-    if (me != 0) pieces.emplace_back(3 * points * r);
-    for (int y0 = row(s); y0 < row(s + 1); y0 += rows) {
-      const int nb = std::min(rows, row(s + 1) - y0);
+  for (const int s : slices.mine()) {
+    for (int y0 = slices.begin(s); y0 < slices.end(s); y0 += rows) {
+      const int nb = std::min(rows, slices.end(s) - y0);
       reader.read_rows(y0, nb, std::span(block).first(info.row_floats() * nb));
       per_channel([&](int c) {
         channel_block(info, y0, nb, block.data(), valid.data(), c, a[c]);
@@ -288,30 +262,15 @@ TsvdModelData factor_tsvd(const responses::Reader& reader, const TsvdOptions& op
         u[c].assign(std::size_t(np) * r, 0.0);
         cblas_dgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, np, r, int(kk), 1.0, a[c].data(),
                     int(kk), vt.data() + c * kk * r, r, 0.0, u[c].data(), r);
-        const std::size_t at = std::size_t(y0) * W - first;
-        float* out = me == 0 ? m.U.data() + (c * n + first + at) * r
-                             : pieces.back().data() + (c * points + at) * r;
+        float* out = m.U.data() + (c * n + std::size_t(y0) * W) * r;
         for (std::size_t k = 0; k < u[c].size(); ++k) out[k] = float(u[c][k]);
       });
       rows_done += nb;
       report(progress, 0.55 + 0.45 * rows_done / rows_mine, "U");
     }
   }
-  if (me != 0) {
-    for (std::size_t k = 0; k < pieces.size(); ++k)
-      mpi::send(std::span<const float>(pieces[k]), 0, Q + 3 + me + int(k) * P);
-  } else {
-    std::vector<float> piece;
-    for (int s = 0; s < Q; ++s) {
-      if (owner(s) == 0) continue;
-      const std::size_t first = std::size_t(row(s)) * W,
-                        points = std::size_t(row(s + 1) - row(s)) * W;
-      piece.resize(3 * points * r);
-      mpi::recv(std::span<float>(piece), owner(s), Q + 3 + s);
-      for (int c = 0; c < 3; ++c)
-        std::copy_n(piece.data() + c * points * r, points * r, m.U.data() + (c * n + first) * r);
-    }
-  }
+  mpi::gather_rows(slices, m.U, std::size_t(W) * r, 3, n * r);
+  if (me != 0) m.U = {};
   return m;
 }
 

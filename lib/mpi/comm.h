@@ -11,6 +11,7 @@
 // processes; MPI's own reductions may associate in any order), a broadcast, and abort.
 
 #include <cstddef>
+#include <cstdint>
 #include <span>
 #include <vector>
 
@@ -72,9 +73,8 @@ class Pending {
 // Every process gets root's data.
 void broadcast(std::span<double> data, int from = 0);
 void broadcast(std::span<float> data, int from = 0);
+void broadcast(std::span<std::int32_t> data, int from = 0);
 
-// The largest value over the world, on every process.
-double max(double value);
 // Every process's value, in rank order, on root (elsewhere: empty).
 std::vector<double> gather(double value);
 

@@ -138,11 +138,9 @@ void broadcast(std::span<float> d, int from) {
   check(MPI_Bcast(d.data(), count(d.size()), MPI_FLOAT, from, MPI_COMM_WORLD), "MPI_Bcast");
 }
 
-double max(double value) {
-  if (world_size == 1) return value;
-  double out = value;
-  check(MPI_Allreduce(&value, &out, 1, MPI_DOUBLE, MPI_MAX, MPI_COMM_WORLD), "MPI_Allreduce");
-  return out;
+void broadcast(std::span<std::int32_t> d, int from) {
+  if (world_size == 1) return;
+  check(MPI_Bcast(d.data(), count(d.size()), MPI_INT32_T, from, MPI_COMM_WORLD), "MPI_Bcast");
 }
 
 std::vector<double> gather(double value) {

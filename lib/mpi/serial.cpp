@@ -49,9 +49,7 @@ void Pending::wait() {}
 Pending::~Pending() = default;
 void broadcast(std::span<double>, int) {}
 void broadcast(std::span<float>, int) {}
-double max(double value) {
-  return value;
-}
+void broadcast(std::span<std::int32_t>, int) {}
 std::vector<double> gather(double value) {
   return {value};
 }

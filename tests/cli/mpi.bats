@@ -1,7 +1,8 @@
 #!/usr/bin/env bats
-# The factor tools under mpirun (tl::mpi, docs/scaling.md): the same model for any number of
-# processes, the root alone writes, a failing process ends them all, and a tool that does not
-# share its work refuses to run as several copies. Skipped in a build without MPI.
+# The factor tools under mpirun (tl::mpi, docs/scaling.md): tsvd and cluster write the same
+# file for any number of processes, the root alone writes, a failing process ends them all,
+# and a tool that does not share its work refuses to run as several copies. Skipped in a build
+# without MPI.
 
 load test_helper
 
@@ -29,7 +30,7 @@ setup() {
     run "${launch[@]}" -np "$p" "$TL_BIN/tsvd" t.h5 --rank 6 -o "p$p.h5" -q
     assert_success
     cmp one.h5 "p$p.h5"
-    [[ $(jq -r .outputs[0].hash one.h5.json) == $(jq -r .outputs[0].hash "p$p.h5.json") ]] || false
+    [[ $(jq -r .outputs[0].hash one.h5.json) == "$(jq -r .outputs[0].hash "p$p.h5.json")" ]] || false
   done
   # Each process's peak memory in the root's manifest.
   [[ $(jq -r .timing.processes p4.h5.json) == 4 ]] || false
@@ -48,19 +49,39 @@ setup() {
   done
 }
 
-@test "pipelines/factor.mk LAUNCH runs tsvd under mpirun: the same model, nothing re-run" {
+@test "cluster: mpirun -np 2 to 4 writes the single-process clusters, byte for byte" {
+  for kernel in mean max; do
+    run cluster t.h5 --clusters 2 --kernel "$kernel" --eps 1e-4 -o "one-$kernel.h5" -q
+    assert_success
+    for p in 2 3 4; do
+      run "${launch[@]}" -np "$p" "$TL_BIN/cluster" t.h5 --clusters 2 --kernel "$kernel" \
+        --eps 1e-4 -o "p$p-$kernel.h5" -q
+      assert_success
+      cmp "one-$kernel.h5" "p$p-$kernel.h5"
+      diff <(jq -c .stats "one-$kernel.h5.json") <(jq -c .stats "p$p-$kernel.h5.json")
+    done
+  done
+  [[ $(jq -r .timing.processes p4-max.h5.json) == 4 ]] || false
+}
+
+@test "pipelines/factor.mk LAUNCH runs cluster and tsvd under mpirun: the same files, nothing re-run" {
   factor=(-f "$TL_SOURCE_DIR/pipelines/factor.mk" BIN="$TL_BIN" RESPONSES=t.h5 OUT=out CLUSTERS=1
     TERMS=4)
   run make "${factor[@]}" out/factor/model-tsvd.h5
   assert_success
   cp out/factor/model-tsvd.h5 one.h5
-  rm out/factor/model-tsvd.h5 out/factor/model-tsvd.h5.json
+  cp out/factor/clusters.h5 one-clusters.h5
+  rm out/factor/model-tsvd.h5 out/factor/model-tsvd.h5.json out/factor/clusters.h5.json
+  touch out/factor/clusters.h5 -d '2000-01-01'
   run make "${factor[@]}" out/factor/model-tsvd.h5 LAUNCH="${launch[*]} -np 3"
   assert_success
+  assert_output --partial "-np 3 $TL_BIN/cluster --params"
   assert_output --partial "-np 3 $TL_BIN/tsvd t.h5"
-  [[ $(grep -c "bin/nmf" <<< "$output") == 0 ]] || false
+  cmp one-clusters.h5 out/factor/clusters.h5
   cmp one.h5 out/factor/model-tsvd.h5
-  [[ $(jq -r .timing.processes out/factor/model-tsvd.h5.json) == 3 ]] || false
+  for f in clusters model-tsvd; do
+    [[ $(jq -r .timing.processes "out/factor/$f.h5.json") == 3 ]] || false
+  done
   # Another launcher is not a change: nothing to do with or without it.
   run make -q "${factor[@]}" out/factor/model-tsvd.h5
   assert_success

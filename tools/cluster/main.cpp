@@ -7,6 +7,7 @@
 #include "factor/cluster.h"
 #include "factor/clusters.h"
 #include "io/manifest.h"
+#include "mpi/comm.h"
 #include "responses/responses.h"
 #include "util/error.h"
 
@@ -18,7 +19,9 @@ namespace {
 const char* kExamples =
     "  cluster responses.h5 --clusters 2 -o clusters.h5\n"
     "      two basis materials (e.g. the two marbles of a checkerboard), mean kernels\n"
-    "  cluster responses.h5 --clusters 5 --kernel max --eps 1e-4 --seed 7 -o clusters.h5\n";
+    "  cluster responses.h5 --clusters 5 --kernel max --eps 1e-4 --seed 7 -o clusters.h5\n"
+    "  mpirun -np 4 cluster responses.h5 --clusters 2 -o clusters.h5\n"
+    "      four processes share the features and kernels (docs/scaling.md); the same file\n";
 
 }  // namespace
 
@@ -28,6 +31,7 @@ int main(int argc, char** argv) {
                  "fall-off (k-means) and form each cluster's homogeneous kernel g_c(d); writes "
                  "clusters.h5 for nmf.",
                  kExamples);
+  tool.distribute();
   fs::path input;
   factor::ClusterOptions opt;
   std::string normalise = factor::to_string(opt.feature.normalise);
@@ -60,6 +64,8 @@ int main(int argc, char** argv) {
 
     const responses::Reader rd(input);
     const factor::ClusterRun run = factor::cluster_responses(rd, opt, tool.progress());
+    const io::Json processes = tool.processes_timing();
+    if (!mpi::root()) return;
     factor::write_clusters(out, run.clusters);
 
     const factor::Clusters& c = run.clusters;
@@ -81,6 +87,7 @@ int main(int argc, char** argv) {
                  {"compactness", run.compactness}};
     m.timing()["seconds"] =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    m.timing().update(processes);
     m.write(io::manifest_path(out));
     std::string sizes;
     for (const auto s : run.sizes) sizes += (sizes.empty() ? "" : ", ") + std::to_string(s);

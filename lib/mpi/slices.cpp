@@ -1,0 +1,115 @@
+#include "mpi/slices.h"
+
+#include <algorithm>
+#include <cstdint>
+
+#include "mpi/comm.h"
+#include "util/error.h"
+
+namespace tl::mpi {
+namespace {
+
+// Message tags: a running sum to slice s's owner, a gathered slice s. (MPI allows tags up to
+// 32767 at least; slices are at most a few hundred.)
+int sum_tag(int s) {
+  return 1 + s;
+}
+int gather_tag(int s) {
+  return 16384 + s;
+}
+
+}  // namespace
+
+RowSlices::RowSlices(int rows, int most) : rows_(rows), count_(std::min(rows, most)) {
+  if (rows < 1 || most < 1 || most > 16000)
+    throw Error("internal: row slices of " + std::to_string(rows) + " rows, at most " +
+                std::to_string(most));
+}
+
+int RowSlices::begin(int s) const {
+  return int(std::int64_t(s) * rows_ / count_);
+}
+
+int RowSlices::owner(int s) const {
+  return s % size();
+}
+
+std::vector<int> RowSlices::mine() const {
+  std::vector<int> out;
+  for (int s = rank(); s < count_; s += size()) out.push_back(s);
+  return out;
+}
+
+int RowSlices::rows_mine() const {
+  int n = 0;
+  for (const int s : mine()) n += end(s) - begin(s);
+  return std::max(n, 1);
+}
+
+int ordered_sum(const RowSlices& slices, std::vector<double>& sum, std::size_t n,
+                const std::function<void(int, std::span<double>)>& add_slice,
+                const Combine& combine) {
+  const int me = rank();
+  const std::vector<int> own = slices.mine();
+  sum.assign(own.empty() ? 0 : n, 0.0);
+  std::vector<double> part(own.empty() ? 0 : n);
+  Pending sent;
+  for (const int s : own) {
+    std::ranges::fill(part, 0.0);
+    add_slice(s, part);
+    sent.wait();  // the sum's last send has left before the sum changes
+    if (s == 0) {
+      sum.swap(part);
+    } else {
+      if (slices.owner(s - 1) != me) recv(sum, slices.owner(s - 1), sum_tag(s));
+      if (combine)
+        combine(sum, part);
+      else
+        for (std::size_t k = 0; k < n; ++k) sum[k] += part[k];
+    }
+    if (s + 1 < slices.count() && slices.owner(s + 1) != me)
+      sent = isend(sum, slices.owner(s + 1), sum_tag(s + 1));
+  }
+  sent.wait();
+  return slices.owner(slices.count() - 1);
+}
+
+void gather_rows(const RowSlices& slices, std::span<float> data, std::size_t row_size, int planes,
+                 std::size_t plane_stride) {
+  if (planes < 1 ||
+      (planes > 1 && plane_stride < std::size_t(slices.end(slices.count() - 1)) * row_size) ||
+      data.size() <
+          (planes - 1) * plane_stride + std::size_t(slices.end(slices.count() - 1)) * row_size)
+    throw Error("internal: gather_rows over " + std::to_string(data.size()) +
+                " values for planes of " + std::to_string(row_size) + " values a row");
+  if (size() == 1) return;
+  std::vector<float> piece;
+  auto pack = [&](int s, bool out) {
+    const std::size_t first = std::size_t(slices.begin(s)) * row_size,
+                      len = std::size_t(slices.end(s) - slices.begin(s)) * row_size;
+    piece.resize(len * planes);
+    for (int p = 0; p < planes; ++p) {
+      float* at = data.data() + p * plane_stride + first;
+      if (out)
+        std::copy_n(at, len, piece.data() + p * len);
+      else
+        std::copy_n(piece.data() + p * len, len, at);
+    }
+  };
+  if (!root()) {
+    for (const int s : slices.mine()) {
+      pack(s, true);
+      send(std::span<const float>(piece), 0, gather_tag(s));
+    }
+    return;
+  }
+  for (int s = 0; s < slices.count(); ++s) {
+    if (slices.owner(s) == 0) continue;
+    const std::size_t len = std::size_t(slices.end(s) - slices.begin(s)) * row_size;
+    piece.resize(len * planes);
+    recv(std::span<float>(piece), slices.owner(s), gather_tag(s));
+    pack(s, false);
+  }
+}
+
+}  // namespace tl::mpi
