@@ -9,19 +9,19 @@
 namespace tl::mpi {
 namespace {
 
-// Message tags: a running sum to slice s's owner, a gathered slice s. (MPI allows tags up to
-// 32767 at least; slices are at most a few hundred.)
+// Message tags: a running sum to slice s's owner, a gathered slice s; below 8192 both, which
+// callers may use above (MPI allows tags up to 32767 at least).
 int sum_tag(int s) {
   return 1 + s;
 }
 int gather_tag(int s) {
-  return 16384 + s;
+  return 4096 + s;
 }
 
 }  // namespace
 
 RowSlices::RowSlices(int rows, int most) : rows_(rows), count_(std::min(rows, most)) {
-  if (rows < 1 || most < 1 || most > 16000)
+  if (rows < 1 || most < 1 || most > 4000)
     throw Error("internal: row slices of " + std::to_string(rows) + " rows, at most " +
                 std::to_string(most));
 }

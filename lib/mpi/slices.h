@@ -16,7 +16,8 @@ namespace tl::mpi {
 
 class RowSlices {
  public:
-  // min(rows, most) slices of `rows` grid rows, as even as whole rows allow.
+  // min(rows, most) slices of `rows` grid rows, as even as whole rows allow; most <= 4000.
+  // The messages of ordered_sum and gather_rows use tags below 8192.
   RowSlices(int rows, int most = 16);
   int count() const { return count_; }
   int begin(int s) const;  // first row of slice s; begin(count()) == rows

@@ -49,7 +49,7 @@ setup() {
   done
 }
 
-@test "cluster: mpirun -np 2 to 4 writes the single-process clusters, byte for byte" {
+@test "cluster: mpirun -np 2 to 4 and 17 writes the single-process clusters, byte for byte" {
   for kernel in mean max; do
     run cluster t.h5 --clusters 2 --kernel "$kernel" --eps 1e-4 -o "one-$kernel.h5" -q
     assert_success
@@ -62,6 +62,11 @@ setup() {
     done
   done
   [[ $(jq -r .timing.processes p4-max.h5.json) == 4 ]] || false
+  # More processes than slices: one is left without rows, yet gets the labels and kernels.
+  run "${launch[@]}" -np 17 "$TL_BIN/cluster" t.h5 --clusters 2 --kernel max --eps 1e-4 \
+    -o p17.h5 -q
+  assert_success
+  cmp one-max.h5 p17.h5
 }
 
 @test "pipelines/factor.mk LAUNCH runs cluster and tsvd under mpirun: the same files, nothing re-run" {
