@@ -25,17 +25,12 @@ bool launched() {
 }
 
 int launched_size() {
-  // SLURM_NTASKS is not read: a batch script's allocation sets it for processes srun did not
-  // start. PMIx alone says the size only once the world is joined.
   for (const char* name : {"OMPI_COMM_WORLD_SIZE", "PMI_SIZE"})
     if (const int n = env_int(name)) return n;
-  return 1;
-}
-
-int local_size() {
-  for (const char* name :
-       {"OMPI_COMM_WORLD_LOCAL_SIZE", "MPI_LOCALNRANKS", "SLURM_NTASKS_PER_NODE"})
-    if (const int n = env_int(name)) return n;
+  // srun with PMIx sets no size of its own; its step's task count is it. (Not SLURM_NTASKS
+  // alone: a batch script's allocation sets that for processes srun did not start.)
+  if (std::getenv("PMIX_RANK"))
+    if (const int n = env_int("SLURM_STEP_NUM_TASKS")) return n;
   return 1;
 }
 

@@ -80,6 +80,9 @@ int rank() {
 int size() {
   return world_size;
 }
+int local_size() {
+  return machine_size;
+}
 
 void send(std::span<const double> d, int to, int tag) {
   check(MPI_Send(d.data(), count(d.size()), MPI_DOUBLE, to, tag, MPI_COMM_WORLD), "MPI_Send");

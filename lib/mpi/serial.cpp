@@ -30,6 +30,9 @@ int rank() {
 int size() {
   return 1;
 }
+int local_size() {
+  return 1;
+}
 void send(std::span<const double>, int, int) {
   alone("send");
 }
