@@ -104,7 +104,7 @@ $(FACTOR)/clusters.h5: $(RESPONSES) $(PARAMS)/cluster.json $(BIN)/cluster
 	@touch $@
 
 $(FACTOR)/model-nmf.h5: $(RESPONSES) $(FACTOR)/clusters.h5 $(PARAMS)/nmf.json $(BIN)/nmf
-	$(BIN)/nmf --params $(PARAMS)/nmf.json $< --clusters $(FACTOR)/clusters.h5 -o $@ --overwrite $(PROGRESS)
+	$(LAUNCH) $(BIN)/nmf --params $(PARAMS)/nmf.json $< --clusters $(FACTOR)/clusters.h5 -o $@ --overwrite $(PROGRESS)
 	@touch $@
 
 $(FACTOR)/model-knmf.h5: $(RESPONSES) $(FACTOR)/clusters.h5 $(FACTOR)/model-nmf.h5 $(PARAMS)/knmf.json $(BIN)/knmf

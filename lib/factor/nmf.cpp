@@ -15,6 +15,8 @@
 #include <memory>
 
 #include "factor/cd.h"
+#include "mpi/comm.h"
+#include "mpi/slices.h"
 #include "util/denormals.h"
 #include "util/error.h"
 #include "util/load.h"
@@ -48,6 +50,12 @@ constexpr float kTiny = 1e-30f;  // smallest denominator of an update
 // Resident memory of the process beyond what the factorisation allocates: shared libraries,
 // HDF5's chunk cache (4 rows of /responses), OpenBLAS's packing buffers.
 constexpr std::size_t kBaseline = 32u << 20;
+// Slices of block rows (mpi/slices.h): the sums for H and the error are formed per slice and
+// added in slice order, the same additions for any number of processes.
+constexpr int kSlices = 16;
+// Messages of a slice's sums for H to the owner of the rows they reach (fold()): above the
+// tags mpi/slices.h uses, one per pair of slices.
+constexpr int kFoldTag = 16384;
 
 std::string megabytes(std::size_t bytes) {
   char buf[32];
@@ -62,6 +70,31 @@ struct Geometry {
   std::size_t N = 0, KK = 0;
   int max_ni = 0, max_no = 0;  // entry points and exit points of the largest tile
 };
+
+// The block rows' slices; slice s holds block rows [first_block(s), end_block(s)).
+mpi::RowSlices block_slices(const Geometry& g) {
+  return mpi::RowSlices(g.Hh, kSlices, g.b);
+}
+int first_block(const mpi::RowSlices& sl, const Geometry& g, int s) {
+  return sl.begin(s) / g.b;
+}
+int end_block(const mpi::RowSlices& sl, const Geometry& g, int s) {
+  return (sl.end(s) + g.b - 1) / g.b;
+}
+// Exit rows [lo, hi) that the tiles of slice s reach: its own rows and r on either side.
+int reach_lo(const mpi::RowSlices& sl, const Geometry& g, int s) {
+  return std::max(0, sl.begin(s) - g.r);
+}
+int reach_hi(const mpi::RowSlices& sl, const Geometry& g, int s) {
+  return std::min(g.Hh, sl.end(s) + g.r);
+}
+// This process's block rows, in order.
+std::vector<int> blocks_mine(const mpi::RowSlices& sl, const Geometry& g) {
+  std::vector<int> out;
+  for (const int s : sl.mine())
+    for (int b = first_block(sl, g, s); b < end_block(sl, g, s); ++b) out.push_back(b);
+  return out;
+}
 
 Geometry geometry(const responses::Info& info, const NmfOptions& opt) {
   Geometry g;
@@ -121,7 +154,7 @@ void to_planar(const float* in, std::size_t points, std::size_t kk, float* out, 
 }
 
 // Where the tiles get the responses of a block row (grid rows [b * tile, + tile)), in the
-// planar layout. Passes visit the blocks in order.
+// planar layout. Passes visit this process's blocks (blocks_mine) in order.
 class Source {
  public:
   virtual ~Source() = default;
@@ -132,22 +165,31 @@ class Source {
 
 class MemorySource final : public Source {
  public:
-  MemorySource(const responses::Reader& r, const Geometry& g, const Progress& progress)
-      : g_(g), data_(new float[g.N * 3 * g.KK]) {  // no zero fill: every float is read in
-    std::vector<float> row(std::size_t(g.W) * g.KK * 3);
-    for (int y = 0; y < g.Hh; ++y) {
-      r.read_rows(y, 1, row);
-      to_planar(row.data(), g.W, g.KK, data_.get() + std::size_t(y) * g.W * 3 * g.KK, true);
-      report(progress, double(y + 1) / g.Hh, "loading responses");
+  // Holds the rows of `blocks` alone.
+  MemorySource(const responses::Reader& r, const Geometry& g, const std::vector<int>& blocks,
+               const Progress& progress)
+      : at_(g.nty, 0) {
+    const std::size_t row_floats = std::size_t(g.W) * 3 * g.KK;
+    int rows = 0;
+    for (const int b : blocks) {
+      at_[b] = std::size_t(rows) * row_floats;
+      rows += std::min(g.b, g.Hh - b * g.b);
     }
+    data_.reset(new float[std::max(rows, 1) * row_floats]);  // no zero fill: all is read in
+    std::vector<float> row(row_floats);
+    int done = 0;
+    for (const int b : blocks)
+      for (int y = b * g.b; y < std::min(g.Hh, (b + 1) * g.b); ++y) {
+        r.read_rows(y, 1, row);
+        to_planar(row.data(), g.W, g.KK, data_.get() + at_[b] + (y - b * g.b) * row_floats, true);
+        report(progress, double(++done) / rows, "loading responses");
+      }
   }
   void begin_pass() override {}
-  const float* block(int b) override {
-    return data_.get() + std::size_t(b) * g_.b * g_.W * 3 * g_.KK;
-  }
+  const float* block(int b) override { return data_.get() + at_[b]; }
 
  private:
-  Geometry g_;
+  std::vector<std::size_t> at_;  // where block b begins in data_
   std::unique_ptr<float[]> data_;
 };
 
@@ -156,8 +198,13 @@ class MemorySource final : public Source {
 // during a pass, so a library built without thread safety is fine.
 class StreamSource final : public Source {
  public:
-  StreamSource(const responses::Reader& r, const Geometry& g, bool prefetch)
-      : r_(r), g_(g), prefetch_(prefetch), row_(std::size_t(g.W) * g.KK * 3) {
+  StreamSource(const responses::Reader& r, const Geometry& g, std::vector<int> blocks,
+               bool prefetch)
+      : r_(r),
+        g_(g),
+        blocks_(std::move(blocks)),
+        prefetch_(prefetch),
+        row_(std::size_t(g.W) * g.KK * 3) {
     const std::size_t floats = std::size_t(g.b) * g.W * 3 * g.KK;
     for (int s = 0; s < (prefetch ? 2 : 1); ++s) slots_[s].resize(floats);
   }
@@ -167,21 +214,26 @@ class StreamSource final : public Source {
   void begin_pass() override {
     if (pending_.valid()) pending_.wait();  // a pass that was abandoned by an error
     pending_ = {};
-    if (prefetch_) start(0);
+    next_ = 0;
+    if (prefetch_ && !blocks_.empty()) start(0);
   }
   const float* block(int b) override {
+    const std::size_t at = next_++;
+    if (at >= blocks_.size() || blocks_[at] != b) throw Error("internal: blocks out of order");
     if (!prefetch_) {
       load(b, slots_[0].data(), true);
       return slots_[0].data();
     }
     pending_.get();  // rethrows what the read threw (bad data)
-    if (b + 1 < g_.nty) start(b + 1);
-    return slots_[b % 2].data();
+    if (at + 1 < blocks_.size()) start(at + 1);
+    return slots_[at % 2].data();
   }
 
  private:
-  void start(int b) {
-    pending_ = std::async(std::launch::async, [this, b] { load(b, slots_[b % 2].data(), false); });
+  // Reads the block at position `at` of the list.
+  void start(std::size_t at) {
+    pending_ = std::async(std::launch::async,
+                          [this, at] { load(blocks_[at], slots_[at % 2].data(), false); });
   }
   void load(int b, float* out, bool parallel) {
     const int y0 = b * g_.b, n = std::min(g_.b, g_.Hh - y0);
@@ -193,6 +245,8 @@ class StreamSource final : public Source {
 
   const responses::Reader& r_;
   Geometry g_;
+  std::vector<int> blocks_;
+  std::size_t next_ = 0;  // position in blocks_ of the next block a pass asks for
   bool prefetch_;
   std::vector<float> row_;
   std::vector<float> slots_[2];
@@ -356,11 +410,22 @@ void clear_r(Workspace& w, const Tile& t, int ld) {
 }
 
 // The factorisation's state and its two half-steps.
+//
+// Under MPI (mpi/slices.h) each process computes the tiles of its slices of block rows, and
+// with them updates its rows of F; the sums for H that a slice's tiles make reach r rows past
+// it, so each slice sums its own from zero (acc_) and the owner of a row adds every slice's
+// share of it in slice order (fold()), then updates H on its rows. Every process holds the
+// whole of F and H, shared after each half-step that changes them: the tiles of a block row
+// read H r rows beyond it, and coordinate descent's H half reads F r rows beyond its columns.
+// Alone, the process does the same additions, so the model's bytes do not depend on the
+// number of processes.
 class Engine {
  public:
   Engine(const Geometry& g, const NmfKernels& k, const std::vector<std::uint8_t>& valid,
          Source& src, std::uint64_t seed, int threads, NmfScheme scheme)
       : g_(g),
+        slices_(block_slices(g)),
+        mine_(slices_.mine()),
         labels_(k.labels),
         src_(src),
         window_(window_kernels()),
@@ -401,6 +466,9 @@ class Engine {
     err2_.resize(g.N);
     ref2_.resize(g.N);
     part_.resize(std::size_t(g.ntx) * 3 * g.T * 2 * g.max_no);
+    for (const int s : mine_)
+      acc_.emplace_back(std::size_t(reach_hi(slices_, g, s) - reach_lo(slices_, g, s)) * g.W * 2 *
+                        3 * g.T);
     tile_err_.resize(std::size_t(g.ntx) * 3);
     ws_.resize(threads);
     for (auto& w : ws_) {
@@ -427,15 +495,42 @@ class Engine {
   // the responses are read (or streamed) once per iteration, and copied into a tile's dense
   // rows once for both.
   std::array<double, 3> pass(bool update_f, bool accumulate) {
-    if (accumulate) {
-      std::ranges::fill(num_, 0.0f);
-      std::ranges::fill(den_, 0.0f);
-    }
+    if (accumulate)
+      for (auto& a : acc_) std::ranges::fill(a, 0.0f);
     std::ranges::fill(err2_, 0.0);
     std::ranges::fill(ref2_, 0.0);
-    std::array<double, 3> E{};
+    std::vector<double> slice_err(std::size_t(slices_.count()) * 3, 0.0);  // [slice][rgb]
     src_.begin_pass();
-    for (int by = 0; by < g_.nty; ++by) {
+    for (std::size_t m = 0; m < mine_.size(); ++m) {
+      const int s = mine_[m];
+      for (int by = first_block(slices_, g_, s); by < end_block(slices_, g_, s); ++by) {
+        pass_block(by, update_f, accumulate);
+        for (int bx = 0; bx < g_.ntx; ++bx)
+          for (int c = 0; c < 3; ++c) slice_err[std::size_t(s) * 3 + c] += tile_err_[bx * 3 + c];
+        if (accumulate) reduce(by, m);
+      }
+    }
+    mpi::share(slices_, slice_err, 3);
+    std::array<double, 3> E{};
+    for (int s = 0; s < slices_.count(); ++s)
+      for (int c = 0; c < 3; ++c) E[c] += slice_err[std::size_t(s) * 3 + c];
+    if (accumulate) fold();
+    if (update_f && cd_buffers_) share_f();  // coordinate descent's H half reads F around it
+    return E;
+  }
+
+  // Every process holds the whole F, H (and the per-point figures) on the root.
+  void collect() {
+    if (mpi::size() == 1) return;
+    mpi::gather_rows(slices_, F_, std::size_t(g_.W) * g_.T, 3, g_.N * g_.T);
+    mpi::gather_rows(slices_, err2_, g_.W);
+    mpi::gather_rows(slices_, ref2_, g_.W);
+  }
+
+ private:
+  // The tiles of block row `by`: pass()'s work for them, in tile_err_ and part_.
+  void pass_block(int by, bool update_f, bool accumulate) {
+    {
       const float* R = src_.block(by);
 #pragma omp parallel for schedule(static)
       for (int bx = 0; bx < g_.ntx; ++bx) {
@@ -463,13 +558,10 @@ class Engine {
                         w.fi.data(), g_.T, w.band.data(), 2 * no, 0.0f, partial(bx, c), 2 * no);
         }
       }
-      for (int bx = 0; bx < g_.ntx; ++bx)
-        for (int c = 0; c < 3; ++c) E[c] += tile_err_[bx * 3 + c];
-      if (accumulate) reduce(by);
     }
-    return E;
   }
 
+ public:
   // Coordinate descent (true) or multiplicative updates for the next iterations; always
   // multiplicative unless the scheme is coordinate descent.
   void set_cd(bool on) {
@@ -477,14 +569,28 @@ class Engine {
   }
   // H <- H .* (F^T Rd) ./ (F^T ((F H) .* G)) from the last pass(.., true), or with coordinate
   // descent each column of H minimised over (solve_columns).
+  // Each process updates the columns of its rows; then all of H is shared.
   void update_h() {
-    if (cd_) return solve_columns();
+    if (cd_) {
+      solve_columns();
+    } else {
+      for (const int s : mine_) {
+        const std::size_t first = std::size_t(slices_.begin(s)) * g_.W,
+                          len = std::size_t(slices_.end(s) - slices_.begin(s)) * g_.W;
 #pragma omp parallel
-    {
-      const DenormalsAsZero daz;
+        {
+          const DenormalsAsZero daz;
 #pragma omp for schedule(static)
-      for (std::ptrdiff_t j = 0; j < std::ptrdiff_t(H_.size()); ++j)
-        H_[j] *= num_[j] / std::max(den_[j], kTiny);
+          for (std::ptrdiff_t q = 0; q < std::ptrdiff_t(3 * g_.T * len); ++q) {
+            const std::size_t j = std::size_t(q) / len * g_.N + first + std::size_t(q) % len;
+            H_[j] *= num_[j] / std::max(den_[j], kTiny);
+          }
+        }
+      }
+    }
+    if (mpi::size() > 1) {
+      mpi::gather_rows(slices_, H_, g_.W, 3 * g_.T, g_.N);
+      mpi::broadcast(H_);
     }
   }
 
@@ -583,35 +689,37 @@ class Engine {
       Workspace& w = ws_[omp_get_thread_num()];
       float* col = w.column.data();
       float* rhs = col + g_.T;
-      for (int c = 0; c < 3; ++c) {
+      for (int c = 0; c < 3; ++c)
+        for (const int s : mine_) {
 #pragma omp for schedule(dynamic, 64)
-        for (std::ptrdiff_t o = 0; o < std::ptrdiff_t(g_.N); ++o) {
-          const int oy = int(o / W), ox = int(o % W);
-          int m = 0;
-          for (int dy = -r; dy <= r; ++dy) {
-            const int iy = oy - dy;
-            if (iy < 0 || iy >= g_.Hh) continue;
-            for (int dx = -r; dx <= r; ++dx) {
-              const int ix = ox - dx;
-              if (ix < 0 || ix >= W) continue;
-              const std::size_t i = std::size_t(iy) * W + ix;
-              if (!use_[i]) continue;
-              w.weights[m] = g_plain_[(std::size_t(labels_[i]) * 3 + c) * g_.KK +
-                                      std::size_t(dy + r) * K + (dx + r)];
-              w.rows[m] = F_.data() + c * nt + i * T;
-              ++m;
+          for (std::ptrdiff_t o = std::ptrdiff_t(slices_.begin(s)) * W;
+               o < std::ptrdiff_t(slices_.end(s)) * W; ++o) {
+            const int oy = int(o / W), ox = int(o % W);
+            int m = 0;
+            for (int dy = -r; dy <= r; ++dy) {
+              const int iy = oy - dy;
+              if (iy < 0 || iy >= g_.Hh) continue;
+              for (int dx = -r; dx <= r; ++dx) {
+                const int ix = ox - dx;
+                if (ix < 0 || ix >= W) continue;
+                const std::size_t i = std::size_t(iy) * W + ix;
+                if (!use_[i]) continue;
+                w.weights[m] = g_plain_[(std::size_t(labels_[i]) * 3 + c) * g_.KK +
+                                        std::size_t(dy + r) * K + (dx + r)];
+                w.rows[m] = F_.data() + c * nt + i * T;
+                ++m;
+              }
             }
+            if (m == 0) continue;  // no measured point reaches o: nothing constrains H there
+            gram_(w.rows.data(), w.weights.data(), m, T, w.gram.data());
+            for (int k = 0; k < T; ++k) {
+              col[k] = H_[c * nt + std::size_t(k) * g_.N + o];
+              rhs[k] = num_[c * nt + std::size_t(k) * g_.N + o];
+            }
+            cd::nnls(w.gram.data(), rhs, col, T);
+            for (int k = 0; k < T; ++k) H_[c * nt + std::size_t(k) * g_.N + o] = col[k];
           }
-          if (m == 0) continue;  // no measured point reaches o: nothing constrains H there
-          gram_(w.rows.data(), w.weights.data(), m, T, w.gram.data());
-          for (int k = 0; k < T; ++k) {
-            col[k] = H_[c * nt + std::size_t(k) * g_.N + o];
-            rhs[k] = num_[c * nt + std::size_t(k) * g_.N + o];
-          }
-          cd::nnls(w.gram.data(), rhs, col, T);
-          for (int k = 0; k < T; ++k) H_[c * nt + std::size_t(k) * g_.N + o] = col[k];
         }
-      }
     }
   }
 
@@ -695,21 +803,23 @@ class Engine {
     return E;
   }
 
-  // Adds the block row's tile shares into F^T R and F^T Q, tile by tile in order.
-  void reduce(int by) {
-    const std::size_t nt = g_.N * g_.T;
+  // Adds the block row's tile shares into its slice's sums of F^T R and F^T Q (acc_[m], over
+  // the slice's reach), tile by tile in order.
+  void reduce(int by, std::size_t m) {
+    const int s = mine_[m], lo = reach_lo(slices_, g_, s);
+    const std::size_t plane = std::size_t(reach_hi(slices_, g_, s) - lo) * g_.W;
 #pragma omp parallel for schedule(static)
     for (int ct = 0; ct < 3 * g_.T; ++ct) {
       const DenormalsAsZero daz;
       const int c = ct / g_.T, k = ct % g_.T;
-      float* num = num_.data() + c * nt + std::size_t(k) * g_.N;
-      float* den = den_.data() + c * nt + std::size_t(k) * g_.N;
+      float* num = acc_[m].data() + std::size_t(ct) * plane;
+      float* den = acc_[m].data() + std::size_t(3 * g_.T + ct) * plane;
       for (int bx = 0; bx < g_.ntx; ++bx) {
         const Tile t = tile_at(g_, by, bx);
         const int no = t.no();
         const float* src = partial(bx, c) + std::size_t(k) * 2 * no;
         for (int oy = 0; oy < t.oh; ++oy) {
-          const std::size_t o = std::size_t(t.oy0 + oy) * g_.W + t.ox0;
+          const std::size_t o = std::size_t(t.oy0 + oy - lo) * g_.W + t.ox0;
           const float* __restrict s = src + std::size_t(oy) * t.ow;
           float* __restrict nu = num + o;
           float* __restrict de = den + o;
@@ -723,7 +833,83 @@ class Engine {
     }
   }
 
+  // F^T R and F^T Q on this process's rows: every slice's share of each row (acc_), added in
+  // slice order. A share held by another process comes as one message of the rows it reaches
+  // in all 2 x 3T planes; this process's shares go out first, so nothing waits in a circle.
+  void fold() {
+    const int me = mpi::rank(), n = slices_.count(), planes = 2 * 3 * g_.T;
+    const std::size_t W = g_.W;
+    auto overlap = [&](int from, int to) {  // rows of slice `to` that slice `from` reaches
+      return std::pair(std::max(slices_.begin(to), reach_lo(slices_, g_, from)),
+                       std::min(slices_.end(to), reach_hi(slices_, g_, from)));
+    };
+    auto tag = [n](int from, int to) { return kFoldTag + from * n + to; };
+    std::vector<std::vector<float>> outgoing;
+    std::vector<mpi::Pending> sent;
+    for (std::size_t m = 0; m < mine_.size(); ++m) {
+      const int from = mine_[m], lo = reach_lo(slices_, g_, from);
+      const std::size_t plane = std::size_t(reach_hi(slices_, g_, from) - lo) * W;
+      for (int to = 0; to < n; ++to) {
+        const auto [a, b] = overlap(from, to);
+        if (slices_.owner(to) == me || a >= b) continue;
+        const std::size_t len = std::size_t(b - a) * W;
+        std::vector<float>& out = outgoing.emplace_back(len * planes);
+        for (int q = 0; q < planes; ++q)
+          std::copy_n(acc_[m].data() + q * plane + std::size_t(a - lo) * W, len,
+                      out.data() + q * len);
+        sent.push_back(mpi::isend(std::span<const float>(out), slices_.owner(to), tag(from, to)));
+      }
+    }
+    std::vector<float> incoming;
+    for (const int to : mine_) {
+      const std::size_t first = std::size_t(slices_.begin(to)) * W,
+                        rows_len = std::size_t(slices_.end(to) - slices_.begin(to)) * W;
+      for (int ct = 0; ct < 3 * g_.T; ++ct) {
+        std::fill_n(num_.data() + ct * g_.N + first, rows_len, 0.0f);
+        std::fill_n(den_.data() + ct * g_.N + first, rows_len, 0.0f);
+      }
+      for (int from = 0; from < n; ++from) {
+        const auto [a, b] = overlap(from, to);
+        if (a >= b) continue;
+        const std::size_t len = std::size_t(b - a) * W;
+        const float* src;
+        std::size_t plane;
+        if (slices_.owner(from) == me) {
+          const std::size_t m = std::ranges::find(mine_, from) - mine_.begin();
+          const int lo = reach_lo(slices_, g_, from);
+          plane = std::size_t(reach_hi(slices_, g_, from) - lo) * W;
+          src = acc_[m].data() + std::size_t(a - lo) * W;
+        } else {
+          incoming.resize(len * planes);
+          mpi::recv(std::span<float>(incoming), slices_.owner(from), tag(from, to));
+          plane = len;
+          src = incoming.data();
+        }
+#pragma omp parallel for schedule(static)
+        for (int q = 0; q < planes; ++q) {
+          const DenormalsAsZero daz;
+          float* __restrict dst = (q < 3 * g_.T ? num_.data() + std::size_t(q) * g_.N
+                                                : den_.data() + std::size_t(q - 3 * g_.T) * g_.N) +
+                                  std::size_t(a) * W;
+          const float* __restrict add = src + q * plane;
+#pragma omp simd
+          for (std::size_t j = 0; j < len; ++j) dst[j] += add[j];
+        }
+      }
+    }
+    for (auto& p : sent) p.wait();
+  }
+
+  // Every process's rows of F to every process.
+  void share_f() {
+    if (mpi::size() == 1) return;
+    mpi::gather_rows(slices_, F_, std::size_t(g_.W) * g_.T, 3, g_.N * g_.T);
+    mpi::broadcast(F_);
+  }
+
   Geometry g_;
+  mpi::RowSlices slices_;
+  std::vector<int> mine_;  // this process's slices
   const std::vector<std::int32_t>& labels_;
   Source& src_;
   std::vector<std::uint8_t> use_;  // measured and in a cluster
@@ -731,8 +917,11 @@ class Engine {
   std::vector<float> padded_;      // g: [C][rgb][K][pad, K, pad]
   int pad_ = 0;
   std::size_t pad_len_ = 0;
-  std::vector<float> F_, H_;         // [3][N][T], [3][T][N]
-  std::vector<float> num_, den_;     // F^T R, F^T Q: [3][T][N]
+  std::vector<float> F_, H_;      // [3][N][T], [3][T][N]
+  std::vector<float> num_, den_;  // F^T R, F^T Q: [3][T][N], this process's rows
+  // Per slice of this process: its tiles' sums of F^T R and F^T Q over the rows they reach,
+  // [2][3][T][reach rows][W].
+  std::vector<std::vector<float>> acc_;
   std::vector<double> err2_, ref2_;  // per point
   std::vector<float> part_;          // [tile of the block row][rgb][T][2 no]
   std::vector<double> tile_err_;     // [tile of the block row][rgb]
@@ -908,10 +1097,10 @@ void describe_nmf_fit(io::Manifest& m, const NmfModelData& model, const NmfKerne
   rusage ru{};
   getrusage(RUSAGE_SELF, &ru);
   m.timing().update({{"seconds", seconds},
-                {"seconds_per_iteration", s.seconds_per_iteration},
-                {"cpu_seconds_per_iteration", s.cpu_seconds_per_iteration},
-                {"peak_memory_mb", double(ru.ru_maxrss) * 1024.0 / 1e6},  // KiB on Linux
-                {"planned_memory_mb", double(s.memory_planned) / 1e6}});
+                     {"seconds_per_iteration", s.seconds_per_iteration},
+                     {"cpu_seconds_per_iteration", s.cpu_seconds_per_iteration},
+                     {"peak_memory_mb", double(ru.ru_maxrss) * 1024.0 / 1e6},  // KiB on Linux
+                     {"planned_memory_mb", double(s.memory_planned) / 1e6}});
 }
 
 double support_product_flops(const responses::Info& info, int terms) {
@@ -927,9 +1116,16 @@ std::size_t default_memory_budget() {
 std::size_t nmf_memory_needed(const responses::Info& info, const NmfOptions& opt, int clusters,
                               bool streamed, int threads) {
   const Geometry g = geometry(info, opt);
+  const mpi::RowSlices slices = block_slices(g);
   const std::size_t f = sizeof(float), nt = g.N * g.T;
   std::size_t bytes = kBaseline;
-  bytes += 4 * 3 * nt * f;                                             // F, H, F^T R, F^T Q
+  bytes += 4 * 3 * nt * f;  // F, H, F^T R, F^T Q
+  std::size_t rows = 0;     // this process's
+  for (const int s : slices.mine()) {
+    rows += slices.end(s) - slices.begin(s);
+    // The slice's sums for H over the rows it reaches.
+    bytes += std::size_t(reach_hi(slices, g, s) - reach_lo(slices, g, s)) * g.W * 2 * 3 * g.T * f;
+  }
   bytes += g.N * (2 * sizeof(double) + 2 + 2 * sizeof(std::int32_t));  // per point
   bytes += std::size_t(g.ntx) * 3 * g.T * 2 * g.max_no * f;            // tile shares of a block row
   bytes += std::size_t(std::max(1, threads)) *
@@ -941,7 +1137,7 @@ std::size_t nmf_memory_needed(const responses::Info& info, const NmfOptions& opt
       std::size_t(clusters) * 3 * f * (2 * g.KK + g.K * (g.K + 2 * std::min(g.b + 2 * g.r, g.W)));
   bytes += std::size_t(g.W) * g.KK * 3 * f;  // one row as read
   // Streaming: one block (the minimum; a second one when it fits lets reading overlap).
-  bytes += streamed ? std::size_t(g.b) * g.W * 3 * g.KK * f : g.N * 3 * g.KK * f;
+  bytes += streamed ? std::size_t(g.b) * g.W * 3 * g.KK * f : rows * g.W * 3 * g.KK * f;
   return bytes;
 }
 
@@ -994,10 +1190,11 @@ NmfResult factor_nmf(const responses::Reader& r, const NmfKernels& k, const NmfO
   openblas_set_num_threads(1);
   omp_set_num_threads(omp_threads);
   std::unique_ptr<Source> src;
+  const std::vector<int> blocks = blocks_mine(block_slices(g), g);
   if (s.streamed)
-    src = std::make_unique<StreamSource>(r, g, prefetch);
+    src = std::make_unique<StreamSource>(r, g, blocks, prefetch);
   else
-    src = std::make_unique<MemorySource>(r, g, scaled(progress, 0.0, 0.05));
+    src = std::make_unique<MemorySource>(r, g, blocks, scaled(progress, 0.0, 0.05));
   const std::vector<std::uint8_t> valid = r.valid();
   Engine e(g, k, valid, *src, opt.seed, threads, opt.scheme);
 
@@ -1029,6 +1226,7 @@ NmfResult factor_nmf(const responses::Reader& r, const NmfKernels& k, const NmfO
     if (s.converged) break;
   }
 
+  e.collect();  // the root's model and figures are whole; the others' F is in part
   summarise_responses(info, e.used(), e.err2(), e.ref2(), s);
 
   m.info = info;

@@ -66,9 +66,11 @@ class Pending {
 
  private:
   friend Pending isend(std::span<const double>, int, int);
+  friend Pending isend(std::span<const float>, int, int);
   void* handle_ = nullptr;  // an MPI_Request, owned
 };
 [[nodiscard]] Pending isend(std::span<const double> data, int to, int tag);
+[[nodiscard]] Pending isend(std::span<const float> data, int to, int tag);
 
 // Every process gets root's data.
 void broadcast(std::span<double> data, int from = 0);

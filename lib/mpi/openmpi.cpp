@@ -101,15 +101,27 @@ void recv(std::span<float> d, int from, int tag) {
       "MPI_Recv");
 }
 
-Pending isend(std::span<const double> d, int to, int tag) {
-  Pending p;
+namespace {
+void* start_send(const void* data, std::size_t n, MPI_Datatype type, int to, int tag) {
   auto* request = new MPI_Request;
-  const int rc = MPI_Isend(d.data(), count(d.size()), MPI_DOUBLE, to, tag, MPI_COMM_WORLD, request);
+  const int rc = MPI_Isend(data, count(n), type, to, tag, MPI_COMM_WORLD, request);
   if (rc != MPI_SUCCESS) {
     delete request;
     check(rc, "MPI_Isend");
   }
-  p.handle_ = request;
+  return request;
+}
+}  // namespace
+
+Pending isend(std::span<const double> d, int to, int tag) {
+  Pending p;
+  p.handle_ = start_send(d.data(), d.size(), MPI_DOUBLE, to, tag);
+  return p;
+}
+
+Pending isend(std::span<const float> d, int to, int tag) {
+  Pending p;
+  p.handle_ = start_send(d.data(), d.size(), MPI_FLOAT, to, tag);
   return p;
 }
 

@@ -48,6 +48,9 @@ void recv(std::span<float>, int, int) {
 Pending isend(std::span<const double>, int, int) {
   alone("isend");
 }
+Pending isend(std::span<const float>, int, int) {
+  alone("isend");
+}
 void Pending::wait() {}
 Pending::~Pending() = default;
 void broadcast(std::span<double>, int) {}

@@ -9,8 +9,10 @@
 namespace tl::mpi {
 namespace {
 
-// Message tags: a running sum to slice s's owner, a gathered slice s; below 8192 both, which
-// callers may use above (MPI allows tags up to 32767 at least).
+// Message tags: a running sum to slice s's owner, a gathered or shared slice s; below 8192
+// both, which callers may use above (MPI allows tags up to 32767 at least). share and
+// gather_rows may use the same tags: MPI matches one sender's messages of a tag in the order
+// they were sent, and every collective here receives all it waits for before it returns.
 int sum_tag(int s) {
   return 1 + s;
 }
@@ -20,14 +22,16 @@ int gather_tag(int s) {
 
 }  // namespace
 
-RowSlices::RowSlices(int rows, int most) : rows_(rows), count_(std::min(rows, most)) {
-  if (rows < 1 || most < 1 || most > 4000)
+RowSlices::RowSlices(int rows, int most, int unit) : rows_(rows), unit_(unit) {
+  if (rows < 1 || most < 1 || most > 4000 || unit < 1)
     throw Error("internal: row slices of " + std::to_string(rows) + " rows, at most " +
-                std::to_string(most));
+                std::to_string(most) + ", in units of " + std::to_string(unit));
+  count_ = std::min((rows + unit - 1) / unit, most);
 }
 
 int RowSlices::begin(int s) const {
-  return int(std::int64_t(s) * rows_ / count_);
+  const int units = (rows_ + unit_ - 1) / unit_;
+  return std::min(rows_, unit_ * int(std::int64_t(s) * units / count_));
 }
 
 int RowSlices::owner(int s) const {
@@ -74,8 +78,11 @@ int ordered_sum(const RowSlices& slices, std::vector<double>& sum, std::size_t n
   return slices.owner(slices.count() - 1);
 }
 
-void gather_rows(const RowSlices& slices, std::span<float> data, std::size_t row_size, int planes,
-                 std::size_t plane_stride) {
+namespace {
+
+template <class T>
+void gather_rows_of(const RowSlices& slices, std::span<T> data, std::size_t row_size, int planes,
+                    std::size_t plane_stride) {
   if (planes < 1 ||
       (planes > 1 && plane_stride < std::size_t(slices.end(slices.count() - 1)) * row_size) ||
       data.size() <
@@ -83,13 +90,13 @@ void gather_rows(const RowSlices& slices, std::span<float> data, std::size_t row
     throw Error("internal: gather_rows over " + std::to_string(data.size()) +
                 " values for planes of " + std::to_string(row_size) + " values a row");
   if (size() == 1) return;
-  std::vector<float> piece;
+  std::vector<T> piece;
   auto pack = [&](int s, bool out) {
     const std::size_t first = std::size_t(slices.begin(s)) * row_size,
                       len = std::size_t(slices.end(s) - slices.begin(s)) * row_size;
     piece.resize(len * planes);
     for (int p = 0; p < planes; ++p) {
-      float* at = data.data() + p * plane_stride + first;
+      T* at = data.data() + p * plane_stride + first;
       if (out)
         std::copy_n(at, len, piece.data() + p * len);
       else
@@ -99,7 +106,7 @@ void gather_rows(const RowSlices& slices, std::span<float> data, std::size_t row
   if (!root()) {
     for (const int s : slices.mine()) {
       pack(s, true);
-      send(std::span<const float>(piece), 0, gather_tag(s));
+      send(std::span<const T>(piece), 0, gather_tag(s));
     }
     return;
   }
@@ -107,9 +114,36 @@ void gather_rows(const RowSlices& slices, std::span<float> data, std::size_t row
     if (slices.owner(s) == 0) continue;
     const std::size_t len = std::size_t(slices.end(s) - slices.begin(s)) * row_size;
     piece.resize(len * planes);
-    recv(std::span<float>(piece), slices.owner(s), gather_tag(s));
+    recv(std::span<T>(piece), slices.owner(s), gather_tag(s));
     pack(s, false);
   }
+}
+
+}  // namespace
+
+void gather_rows(const RowSlices& slices, std::span<float> data, std::size_t row_size, int planes,
+                 std::size_t plane_stride) {
+  gather_rows_of(slices, data, row_size, planes, plane_stride);
+}
+
+void gather_rows(const RowSlices& slices, std::span<double> data, std::size_t row_size, int planes,
+                 std::size_t plane_stride) {
+  gather_rows_of(slices, data, row_size, planes, plane_stride);
+}
+
+void share(const RowSlices& slices, std::span<double> values, std::size_t per_slice) {
+  if (values.size() != std::size_t(slices.count()) * per_slice)
+    throw Error("internal: share of " + std::to_string(values.size()) + " values for " +
+                std::to_string(slices.count()) + " slices of " + std::to_string(per_slice));
+  if (size() == 1) return;
+  auto of = [&](int s) { return values.subspan(std::size_t(s) * per_slice, per_slice); };
+  if (root()) {
+    for (int s = 0; s < slices.count(); ++s)
+      if (slices.owner(s) != 0) recv(of(s), slices.owner(s), gather_tag(s));
+  } else {
+    for (const int s : slices.mine()) send(std::span<const double>(of(s)), 0, gather_tag(s));
+  }
+  broadcast(values, 0);
 }
 
 }  // namespace tl::mpi

@@ -17,8 +17,10 @@ namespace tl::mpi {
 class RowSlices {
  public:
   // min(rows, most) slices of `rows` grid rows, as even as whole rows allow; most <= 4000.
-  // The messages of ordered_sum and gather_rows use tags below 8192.
-  RowSlices(int rows, int most = 16);
+  // With `unit` > 1, slices begin on multiples of `unit` rows (the block rows of a tiled
+  // pass), min(ceil(rows / unit), most) of them, as even as whole units allow.
+  // The messages of ordered_sum, gather_rows and share use tags below 8192.
+  RowSlices(int rows, int most = 16, int unit = 1);
   int count() const { return count_; }
   int begin(int s) const;  // first row of slice s; begin(count()) == rows
   int end(int s) const { return begin(s + 1); }
@@ -29,7 +31,7 @@ class RowSlices {
   int rows_mine() const;
 
  private:
-  int rows_ = 0, count_ = 0;
+  int rows_ = 0, count_ = 0, unit_ = 1;
 };
 
 // Collective. `sum` (size n) becomes the sum over the slices, in slice order, of what
@@ -48,5 +50,11 @@ int ordered_sum(const RowSlices& slices, std::vector<double>& sum, std::size_t n
 // the root holds every row (the others are unchanged).
 void gather_rows(const RowSlices& slices, std::span<float> data, std::size_t row_size,
                  int planes = 1, std::size_t plane_stride = 0);
+void gather_rows(const RowSlices& slices, std::span<double> data, std::size_t row_size,
+                 int planes = 1, std::size_t plane_stride = 0);
+
+// Collective. `values` holds `per_slice` values for each slice, in slice order, and each
+// process has filled those of its slices; afterwards every process holds all of them.
+void share(const RowSlices& slices, std::span<double> values, std::size_t per_slice);
 
 }  // namespace tl::mpi

@@ -31,6 +31,28 @@ TEST(RowSlices, CoverTheRowsInOrderAsEvenlyAsWholeRowsAllow) {
   EXPECT_THROW(RowSlices(4, 0), Error);
 }
 
+TEST(RowSlices, InUnitsBeginOnWholeUnits) {
+  // 100 rows in blocks of 8: 13 blocks, the last of 4 rows.
+  const RowSlices slices(100, 16, 8);
+  EXPECT_EQ(slices.count(), 13);
+  for (int s = 0; s < slices.count(); ++s) {
+    EXPECT_EQ(slices.begin(s), 8 * s);
+  }
+  EXPECT_EQ(slices.end(12), 100);
+  // 200 blocks of 5 rows in 16 slices: 12 or 13 blocks each.
+  const RowSlices wide(1000, 16, 5);
+  EXPECT_EQ(wide.count(), 16);
+  EXPECT_EQ(wide.end(15), 1000);
+  for (int s = 0; s < wide.count(); ++s) {
+    EXPECT_EQ(wide.begin(s) % 5, 0);
+    const int blocks = (wide.end(s) - wide.begin(s)) / 5;
+    EXPECT_TRUE(blocks == 12 || blocks == 13) << "slice " << s << ": " << blocks;
+  }
+  EXPECT_EQ(RowSlices(3, 16, 8).count(), 1);
+  EXPECT_EQ(RowSlices(3, 16, 8).end(0), 3);
+  EXPECT_THROW(RowSlices(4, 16, 0), Error);
+}
+
 // The sum is each slice's from zero, added in slice order: not one running sum over the rows.
 TEST(OrderedSum, AddsEachSlicesSumInSliceOrder) {
   const RowSlices slices(40, 4);
@@ -76,6 +98,21 @@ TEST(GatherRows, AloneKeepsTheDataAndChecksItsSize) {
   EXPECT_EQ(data, before);
   EXPECT_THROW(gather_rows(slices, std::span(data).first(30), 4, 2, 6 * 4), Error);
   EXPECT_THROW(gather_rows(slices, data, 4, 2, 5), Error);  // planes overlap
+}
+
+TEST(Share, AloneKeepsTheValuesAndChecksTheirCount) {
+  const RowSlices slices(6, 3);
+  std::vector<double> values{1, 2, 3, 4, 5, 6};
+  share(slices, values, 2);
+  EXPECT_EQ(values, (std::vector<double>{1, 2, 3, 4, 5, 6}));
+  EXPECT_THROW(share(slices, values, 3), Error);
+}
+
+TEST(GatherRows, DoublesAloneKeepTheData) {
+  const RowSlices slices(4, 2);
+  std::vector<double> data{1, 2, 3, 4, 5, 6, 7, 8};
+  gather_rows(slices, data, 2);
+  EXPECT_EQ(data, (std::vector<double>{1, 2, 3, 4, 5, 6, 7, 8}));
 }
 
 TEST(World, AloneIsOneProcessWithoutALauncher) {

@@ -1,5 +1,5 @@
 #!/usr/bin/env bats
-# The factor tools under mpirun (tl::mpi, docs/scaling.md): tsvd and cluster write the same
+# The factor tools under mpirun (tl::mpi, docs/scaling.md): tsvd, cluster and nmf write the same
 # file for any number of processes, the root alone writes, a failing process ends them all,
 # and a tool that does not share its work refuses to run as several copies. Skipped in a build
 # without MPI.
@@ -69,22 +69,61 @@ setup() {
   cmp one-max.h5 p17.h5
 }
 
-@test "pipelines/factor.mk LAUNCH runs cluster and tsvd under mpirun: the same files, nothing re-run" {
+@test "nmf: mpirun -np 1 to 5 writes the single-process model, byte for byte, either scheme" {
+  run cluster t.h5 --clusters 2 --eps 1e-4 -o c.h5 -q
+  assert_success
+  for scheme in cd mu; do
+    # 30 iterations: coordinate descent's H half (from the 11th) reads F across the slices.
+    args=(t.h5 --clusters c.h5 --terms 4 --iterations 30 --tolerance 0 --scheme "$scheme")
+    run nmf "${args[@]}" -o "one-$scheme.h5" -q
+    assert_success
+    # 32 rows in tiles of 8: 4 slices of block rows; the fifth process has none.
+    for p in 1 2 3 4 5; do
+      run "${launch[@]}" -np "$p" "$TL_BIN/nmf" "${args[@]}" -o "p$p-$scheme.h5" -q
+      assert_success
+      cmp "one-$scheme.h5" "p$p-$scheme.h5"
+      diff <(jq -c .stats "one-$scheme.h5.json") <(jq -c .stats "p$p-$scheme.h5.json")
+    done
+  done
+  [[ $(jq -r .timing.processes p4-cd.h5.json) == 4 ]] || false
+  [[ $(jq -r '.timing.peak_rss_mb_per_process | length' p4-cd.h5.json) == 4 ]] || false
+}
+
+@test "nmf: 16 slices shared unevenly, streamed on one process and in memory on three" {
+  run cluster t.h5 --clusters 2 --eps 1e-4 -o c.h5 -q
+  assert_success
+  # Tiles of 2: 16 block rows, one slice each; 3 processes hold 6, 5 and 5 of them. A budget
+  # that one process's responses do not fit, and a third of them do.
+  args=(t.h5 --clusters c.h5 --terms 3 --iterations 15 --tile 2 --memory-mb 36)
+  run nmf "${args[@]}" -o one.h5 -q
+  assert_success
+  [[ $(jq -r .stats.streamed one.h5.json) == true ]] || false
+  run "${launch[@]}" -np 3 "$TL_BIN/nmf" "${args[@]}" -o p3.h5 -q
+  assert_success
+  [[ $(jq -r .stats.streamed p3.h5.json) == false ]] || false
+  cmp one.h5 p3.h5
+}
+
+@test "pipelines/factor.mk LAUNCH runs cluster, nmf and tsvd under mpirun: the same files, nothing re-run" {
   factor=(-f "$TL_SOURCE_DIR/pipelines/factor.mk" BIN="$TL_BIN" RESPONSES=t.h5 OUT=out CLUSTERS=1
     TERMS=4)
   run make "${factor[@]}" out/factor/model-tsvd.h5
   assert_success
   cp out/factor/model-tsvd.h5 one.h5
+  cp out/factor/model-nmf.h5 one-nmf.h5
   cp out/factor/clusters.h5 one-clusters.h5
-  rm out/factor/model-tsvd.h5 out/factor/model-tsvd.h5.json out/factor/clusters.h5.json
-  touch out/factor/clusters.h5 -d '2000-01-01'
+  rm out/factor/model-tsvd.h5 out/factor/model-tsvd.h5.json out/factor/clusters.h5.json \
+    out/factor/model-nmf.h5.json
+  touch out/factor/clusters.h5 out/factor/model-nmf.h5 -d '2000-01-01'
   run make "${factor[@]}" out/factor/model-tsvd.h5 LAUNCH="${launch[*]} -np 3"
   assert_success
   assert_output --partial "-np 3 $TL_BIN/cluster --params"
+  assert_output --partial "-np 3 $TL_BIN/nmf --params"
   assert_output --partial "-np 3 $TL_BIN/tsvd t.h5"
   cmp one-clusters.h5 out/factor/clusters.h5
+  cmp one-nmf.h5 out/factor/model-nmf.h5
   cmp one.h5 out/factor/model-tsvd.h5
-  for f in clusters model-tsvd; do
+  for f in clusters model-nmf model-tsvd; do
     [[ $(jq -r .timing.processes "out/factor/$f.h5.json") == 3 ]] || false
   done
   # Another launcher is not a change: nothing to do with or without it.

@@ -7,6 +7,7 @@
 #include "factor/kernel_options.h"
 #include "factor/nmf.h"
 #include "io/manifest.h"
+#include "mpi/comm.h"
 #include "util/error.h"
 
 namespace fs = std::filesystem;
@@ -19,7 +20,9 @@ const char* kExamples =
     "      one cluster (the mean kernel of every point), 16 terms\n"
     "  nmf responses.h5 --clusters clusters.h5 --terms 12 --iterations 200 -o model-nmf.h5\n"
     "  nmf responses.h5 --memory-mb 100 -o model-nmf.h5\n"
-    "      stream the responses from the file when they do not fit 100 MB\n";
+    "      stream the responses from the file when they do not fit 100 MB\n"
+    "  mpirun -np 4 nmf responses.h5 --clusters clusters.h5 -o model-nmf.h5\n"
+    "      four processes, each holding a quarter of the responses; the same model\n";
 
 }  // namespace
 
@@ -29,6 +32,7 @@ int main(int argc, char** argv) {
                  "each cluster's homogeneous kernel g_c, factor the rest per colour channel with "
                  "weighted non-negative matrix factorisation, Rd ~ (F H) .* G.",
                  kExamples);
+  tool.distribute();
   fs::path responses_path;
   factor::NmfOptions opt;
   factor::KernelOptions kernels;
@@ -69,6 +73,8 @@ int main(int argc, char** argv) {
     Progress progress = tool.progress();
     const factor::NmfKernels k = kernels.load(r, scaled(progress, 0, 0.05));
     const factor::NmfResult res = factor::factor_nmf(r, k, opt, scaled(progress, 0.05, 1));
+    const io::Json processes = tool.processes_timing();
+    if (!mpi::root()) return;
     factor::write_nmf_model(out, res.model);
 
     const factor::NmfSummary& s = res.summary;
@@ -81,6 +87,7 @@ int main(int argc, char** argv) {
         m, res.model, k, s,
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     m.stats()["scheme"] = scheme;
+    m.timing().update(processes);
     const std::size_t factored = res.model.factored_bytes();
     m.write(io::manifest_path(out));
     tool.note(s.BriefReport() + "; compression 1/" +
