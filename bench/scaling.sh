@@ -4,10 +4,11 @@
 # without mpirun and P = 1, 2, 4 under mpirun, each process one thread (OMP_NUM_THREADS=1) so
 # that P is the number of cores in use: the run's seconds, every process's peak resident
 # memory, whether the model is the single process's bytes, and the machine's load (1-minute
-# average) before and after. On a machine of C cores, only P <= C is a speed figure.
+# average) before and after; for nmf also the seconds per iteration. On a machine of C cores,
+# only P <= C is a speed figure.
 # Prints a Markdown table.
 #
-#   bench/scaling.sh [OUT]     (default out/scaling; about 2 minutes on 2 cores)
+#   bench/scaling.sh [OUT]     (default out/scaling; about 8 minutes on 2 cores)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-out/scaling}
@@ -31,10 +32,14 @@ truth=$OUT/truth.h5
 TOOLS=(
   "tsvd|--rank 29"
   "cluster|--clusters 2"
+  "nmf|--terms 16 --iterations 12 --tolerance 0"
 )
 
-echo "| tool | processes | seconds | peak memory per process (MB) | same model | load before, after | cores |"
-echo "|---|---|---|---|---|---|---|"
+per_iteration() {
+  jq -r 'if .timing.seconds_per_iteration then .timing.seconds_per_iteration * 1000 | round / 1000 else "-" end' "$1"
+}
+echo "| tool | processes | seconds | s/iteration | peak memory per process (MB) | same model | load before, after | cores |"
+echo "|---|---|---|---|---|---|---|---|"
 for t in "${TOOLS[@]}"; do
   IFS='|' read -r tool args <<< "$t"
   read -ra extra <<< "$args"
@@ -43,7 +48,7 @@ for t in "${TOOLS[@]}"; do
   rm -f "$one" "$one.json"
   load=$(cut -d' ' -f1 /proc/loadavg)
   OMP_NUM_THREADS=1 "$BIN/$tool" "$truth" "${extra[@]}" --threads 1 -o "$one" --overwrite -q
-  echo "| $tool | 1 (no mpirun) | $(jq -r '.timing.seconds * 100 | round / 100' "$one.json") | $(jq -r '.timing.peak_rss_mb | round' "$one.json") | - | $load, $(cut -d' ' -f1 /proc/loadavg) | $(nproc) |"
+  echo "| $tool | 1 (no mpirun) | $(jq -r '.timing.seconds * 100 | round / 100' "$one.json") | $(per_iteration "$one.json") | $(jq -r '.timing.peak_rss_mb | round' "$one.json") | - | $load, $(cut -d' ' -f1 /proc/loadavg) | $(nproc) |"
   for p in "${PROCESSES[@]}"; do
     m=$OUT/$tool-$p.h5
     rm -f "$m" "$m.json"
@@ -52,6 +57,6 @@ for t in "${TOOLS[@]}"; do
     same=no
     cmp -s "$one" "$m" && same=yes
     peaks=$(jq -r '.timing.peak_rss_mb_per_process // [.timing.peak_rss_mb] | map(round) | join(", ")' "$m.json")
-    echo "| $tool | $p | $(jq -r '.timing.seconds * 100 | round / 100' "$m.json") | $peaks | $same | $load, $(cut -d' ' -f1 /proc/loadavg) | $(nproc) |"
+    echo "| $tool | $p | $(jq -r '.timing.seconds * 100 | round / 100' "$m.json") | $(per_iteration "$m.json") | $peaks | $same | $load, $(cut -d' ' -f1 /proc/loadavg) | $(nproc) |"
   done
 done

@@ -108,7 +108,7 @@ $(FACTOR)/model-nmf.h5: $(RESPONSES) $(FACTOR)/clusters.h5 $(PARAMS)/nmf.json $(
 	@touch $@
 
 $(FACTOR)/model-knmf.h5: $(RESPONSES) $(FACTOR)/clusters.h5 $(FACTOR)/model-nmf.h5 $(PARAMS)/knmf.json $(BIN)/knmf
-	$(BIN)/knmf --params $(PARAMS)/knmf.json $< --clusters $(FACTOR)/clusters.h5 \
+	$(LAUNCH) $(BIN)/knmf --params $(PARAMS)/knmf.json $< --clusters $(FACTOR)/clusters.h5 \
 	  --match $(FACTOR)/model-nmf.h5 -o $@ --overwrite $(PROGRESS)
 	@touch $@
 

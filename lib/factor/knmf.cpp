@@ -8,8 +8,10 @@
 #include <cstdio>
 
 #include "factor/cd.h"
-#include "util/denormals.h"
+#include "mpi/comm.h"
+#include "mpi/slices.h"
 #include "util/clones.h"
+#include "util/denormals.h"
 #include "util/error.h"
 #include "util/load.h"
 
@@ -21,6 +23,15 @@ namespace {
 
 // The state of one fit: the responses in planar form, the kernels, and the factors, all per
 // channel. H is held transposed (exit point major) so that a point's terms are contiguous.
+//
+// Under MPI (mpi/slices.h) each process holds the responses of its slices of grid rows, in the
+// three orders: by entry point and by offset for its rows' entry points, by exit point for its
+// rows' exit points (read from the rows r beyond its own as well). It solves its rows of F and
+// its columns of H, which every process then receives, so that all hold the whole F and H; an
+// offset's V sums over every entry point, so each slice forms its part of the T x T problem
+// from zero and the parts are added in slice order (mpi::ordered_sum), then every process
+// solves every offset. The errors add per slice, in slice order. Alone, the process does the
+// same additions, so the model's bytes do not depend on the number of processes.
 class Engine {
  public:
   Engine(const responses::Reader& r, const NmfKernels& k, const NmfModelData& start,
@@ -35,40 +46,61 @@ class Engine {
         N_(std::size_t(W_) * Hh_),
         KK_(info_.window()),
         labels_(k.labels),
-        gram_(cd::gram_kernel(false)) {
-    data_.resize(3 * N_ * KK_);
-    std::vector<float> row(std::size_t(W_) * KK_ * 3);
-    for (int y = 0; y < Hh_; ++y) {
-      r.read_rows(y, 1, row);
-      for (int x = 0; x < W_; ++x)
-        for (std::size_t j = 0; j < KK_; ++j)
-          for (int c = 0; c < 3; ++c)
-            data_[(c * N_ + std::size_t(y) * W_ + x) * KK_ + j] =
-                row[(std::size_t(x) * KK_ + j) * 3 + c];
-      report(progress, double(y + 1) / Hh_, "loading responses");
-    }
-    // The same values in the orders solve_h and solve_v read them, so that every solve reads
-    // its responses in sequence: gathered from data_, entry (o - d, d) of an exit point o and
-    // entry (i, d) of an offset d are 6 KB (K = 39) apart, each on its own page, and the
-    // solves wait on memory rather than compute (13.4 s per iteration on the paper-size marble
-    // at T = 15).
-    by_exit_.assign(data_.size(), 0.0f);
-    by_offset_.resize(data_.size());
-    for (int c = 0; c < 3; ++c)
-      for (std::size_t i = 0; i < N_; ++i) {
-        const int x = int(i % W_), y = int(i / W_);
-        const float* R = data_.data() + (c * N_ + i) * KK_;
-        for (std::size_t d = 0; d < KK_; ++d) {
-          by_offset_[(c * KK_ + d) * N_ + i] = R[d];
-          const int ox = x + int(d % K_) - rad_, oy = y + int(d / K_) - rad_;
-          if (ox >= 0 && ox < W_ && oy >= 0 && oy < Hh_)
-            by_exit_[(c * N_ + std::size_t(oy) * W_ + ox) * KK_ + d] = R[d];
-        }
-      }
+        gram_(cd::gram_kernel(false)),
+        slices_(info_.height),
+        mine_(slices_.mine()) {
     g_ = planar_kernels(k, KK_);
     const std::vector<std::uint8_t> valid = r.valid();
     use_.resize(N_);
     for (std::size_t p = 0; p < N_; ++p) use_[p] = valid[p] && labels_[p] >= 0;
+    // This process's rows, and the local index of each (-1: another's).
+    local_row_.assign(Hh_, -1);
+    int rows = 0;
+    for (const int s : mine_)
+      for (int y = slices_.begin(s); y < slices_.end(s); ++y) local_row_[y] = rows++;
+    Nl_ = std::size_t(rows) * W_;
+    // The rows to read: this process's and r on either side of them (their entry points reach
+    // its exit points), each once, in order.
+    std::vector<std::uint8_t> read(Hh_, 0);
+    for (const int s : mine_)
+      for (int y = std::max(0, slices_.begin(s) - rad_); y < std::min(Hh_, slices_.end(s) + rad_);
+           ++y)
+        read[y] = 1;
+    const int to_read = int(std::ranges::count(read, 1));
+    // The orders solve_f, solve_h and solve_v read, so that every solve reads its responses in
+    // sequence: gathered from one order, entry (o - d, d) of an exit point o and entry (i, d)
+    // of an offset d are 6 KB (K = 39) apart, each on its own page, and the solves wait on
+    // memory rather than compute (13.4 s per iteration on the paper-size marble at T = 15).
+    data_.resize(3 * Nl_ * KK_);
+    by_exit_.assign(data_.size(), 0.0f);
+    by_offset_.resize(data_.size());
+    point_w_.assign(N_, 1.0f);
+    std::vector<float> row(std::size_t(W_) * KK_ * 3);
+    int done = 0;
+    for (int y = 0; y < Hh_; ++y) {
+      if (!read[y]) continue;
+      r.read_rows(y, 1, row);
+      for (int x = 0; x < W_; ++x) {
+        const std::size_t i = std::size_t(y) * W_ + x;
+        const float* R = row.data() + std::size_t(x) * KK_ * 3;  // [K*K][rgb]
+        if (opt.normalise && use_[i]) point_w_[i] = inverse_norm(R, x, y);
+        const std::ptrdiff_t li = local_row_[y] < 0 ? -1 : std::ptrdiff_t(local_row_[y]) * W_ + x;
+        for (std::size_t d = 0; d < KK_; ++d) {
+          const int ox = x + int(d % K_) - rad_, oy = y + int(d / K_) - rad_;
+          const bool exit_mine = ox >= 0 && ox < W_ && oy >= 0 && oy < Hh_ && local_row_[oy] >= 0;
+          for (int c = 0; c < 3; ++c) {
+            const float v = R[d * 3 + c];
+            if (li >= 0) {
+              data_[(c * Nl_ + li) * KK_ + d] = v;
+              by_offset_[(c * KK_ + d) * Nl_ + li] = v;
+            }
+            if (exit_mine)
+              by_exit_[(c * Nl_ + std::size_t(local_row_[oy]) * W_ + ox) * KK_ + d] = v;
+          }
+        }
+      }
+      report(progress, double(++done) / to_read, "loading responses");
+    }
     // The error's weight of entry (i, d): w = G^-alpha / n_i, n_i = ||R_i||^2 (all channels, the
     // support) when normalising, else 1. With R~ = G s: w (R - G s)^2 = w G^2 (R / G - s)^2, so
     // the Gram weight is G^(2 - alpha) / n_i and the right-hand side R G^(1 - alpha) / n_i.
@@ -81,21 +113,6 @@ class Engine {
       rhs_w_[j] = float(std::pow(double(g_[j]), 1 - alpha));
       err_w_[j] = float(std::pow(double(g_[j]), -alpha));
     }
-    point_w_.assign(N_, 1.0f);
-    if (opt.normalise)
-      for (std::size_t p = 0; p < N_; ++p) {
-        if (!use_[p]) continue;
-        const int x = int(p % W_), y = int(p / W_);
-        double n2 = 0;
-        for (int c = 0; c < 3; ++c)
-          for (int dy = -rad_; dy <= rad_; ++dy)
-            for (int dx = -rad_; dx <= rad_; ++dx) {
-              if (x + dx < 0 || x + dx >= W_ || y + dy < 0 || y + dy >= Hh_) continue;
-              const double v = data_[(c * N_ + p) * KK_ + std::size_t(dy + rad_) * K_ + dx + rad_];
-              n2 += v * v;
-            }
-        point_w_[p] = n2 > 0 ? float(1.0 / n2) : 0.0f;
-      }
     const std::size_t nt = N_ * T_, np = N_ * P_;
     F_.assign(3 * np, 0.0f);
     Ht_.assign(3 * np, 0.0f);
@@ -128,19 +145,35 @@ class Engine {
     solve_v(c);
   }
 
-  // E of channel c; adds each point's squared error and norm to err2() and ref2().
+  // E of channel c; adds each point's squared error and norm to err2() and ref2() (this
+  // process's points; collect() gathers them).
   double measure(int c) {
     std::vector<double> e(N_, 0.0);
+    for (const int s : mine_) {
 #pragma omp parallel
-    {
-      const DenormalsAsZero daz;
+      {
+        const DenormalsAsZero daz;
 #pragma omp for schedule(static)
-      for (std::ptrdiff_t i = 0; i < std::ptrdiff_t(N_); ++i)
-        if (use_[i]) e[i] = measure_point(c, std::size_t(i));
+        for (std::ptrdiff_t i = std::ptrdiff_t(slices_.begin(s)) * W_;
+             i < std::ptrdiff_t(slices_.end(s)) * W_; ++i)
+          if (use_[i]) e[i] = measure_point(c, std::size_t(i));
+      }
     }
+    std::vector<double> per_slice(slices_.count(), 0.0);
+    for (const int s : mine_)
+      for (std::size_t i = std::size_t(slices_.begin(s)) * W_; i < std::size_t(slices_.end(s)) * W_;
+           ++i)
+        per_slice[s] += e[i];
+    mpi::share(slices_, per_slice, 1);
     double E = 0;
-    for (double v : e) E += v;
+    for (const double v : per_slice) E += v;
     return E;
+  }
+
+  // The per-point figures on the root.
+  void collect() {
+    mpi::gather_rows(slices_, err2_, W_);
+    mpi::gather_rows(slices_, ref2_, W_);
   }
 
   // The factors of one channel, to extrapolate from or to go back to.
@@ -210,6 +243,24 @@ class Engine {
     std::vector<float> w, gram, b;
   };
 
+  // 1 / ||R_i||^2 over the support, all channels (0 for a response of norm 0), from point
+  // (x, y)'s response as read ([K*K][rgb]).
+  double inverse_norm(const float* R, int x, int y) const {
+    double n2 = 0;
+    for (int c = 0; c < 3; ++c)
+      for (int dy = -rad_; dy <= rad_; ++dy)
+        for (int dx = -rad_; dx <= rad_; ++dx) {
+          if (x + dx < 0 || x + dx >= W_ || y + dy < 0 || y + dy >= Hh_) continue;
+          const double v = R[(std::size_t(dy + rad_) * K_ + dx + rad_) * 3 + c];
+          n2 += v * v;
+        }
+    return n2 > 0 ? 1.0 / n2 : 0.0;
+  }
+  // Point p's local index in data_ and by_exit_ (p on this process's rows).
+  std::size_t local(std::size_t p) const {
+    return std::size_t(local_row_[p / W_]) * W_ + p % W_;
+  }
+
   const float* kernel(int c, std::size_t p) const {
     return weights(g_, c, p);
   }
@@ -269,7 +320,7 @@ class Engine {
     const float* g = kernel(c, i);
     const float* ew = weights(err_w_, c, i);
     const double pw = point_w_[i];
-    const float* R = data_.data() + (c * N_ + i) * KK_;
+    const float* R = data_.data() + (c * Nl_ + local(i)) * KK_;
     double E = 0, s2 = 0, n2 = 0;
     for (int dy = -rad_; dy <= rad_; ++dy) {
       if (y + dy < 0 || y + dy >= Hh_) continue;
@@ -295,7 +346,7 @@ class Engine {
   TL_CLONES void solve_f_point(int c, std::size_t i, Scratch& s) {
     const std::size_t nt = N_ * P_;
     const int x = int(i % W_), y = int(i / W_);
-    const float* R = data_.data() + (c * N_ + i) * KK_;
+    const float* R = data_.data() + (c * Nl_ + local(i)) * KK_;
     std::fill(s.b.begin(), s.b.end(), 0.0f);
     int m = 0;
     for (int dy = -rad_; dy <= rad_; ++dy) {
@@ -314,7 +365,7 @@ class Engine {
   TL_CLONES void solve_h_point(int c, std::size_t o, Scratch& s) {
     const std::size_t nt = N_ * P_;
     const int ox = int(o % W_), oy = int(o / W_);
-    const float* R = by_exit_.data() + (c * N_ + o) * KK_;
+    const float* R = by_exit_.data() + (c * Nl_ + local(o)) * KK_;
     std::fill(s.b.begin(), s.b.end(), 0.0f);
     int m = 0;
     for (int dy = -rad_; dy <= rad_; ++dy) {
@@ -326,51 +377,103 @@ class Engine {
         const std::size_t i = std::size_t(iy) * W_ + ix;
         if (!use_[i]) continue;
         const std::size_t d = std::size_t(dy + rad_) * K_ + dx + rad_;
-        add_entry(s, m, c, i, d, F_.data() + c * nt + i * P_, V_.data() + (c * KK_ + d) * P_,
-                  R[d]);
+        add_entry(s, m, c, i, d, F_.data() + c * nt + i * P_, V_.data() + (c * KK_ + d) * P_, R[d]);
       }
     }
     solve(s, m, Ht_.data() + c * nt + o * P_);
   }
 
-  // V at offset d: entries i with i + d inside the grid, u = F_i .* H_{i+d}.
-  TL_CLONES void solve_v_offset(int c, std::size_t d, Scratch& s) {
+  // V at offset d, slice sl's part of its problem: entries i of the slice's rows with i + d
+  // inside the grid, u = F_i .* H_{i+d}; A (T x T) then b (T) into `part`, as doubles.
+  TL_CLONES void v_part(int c, std::size_t d, int sl, Scratch& s, double* part) {
     const std::size_t nt = N_ * P_;
     const int dx = int(d % K_) - rad_, dy = int(d / K_) - rad_;
-    const float* R = by_offset_.data() + (c * KK_ + d) * N_;
+    const float* R = by_offset_.data() + (c * KK_ + d) * Nl_;
     std::fill(s.b.begin(), s.b.end(), 0.0f);
     int m = 0;
-    for (int y = std::max(0, -dy); y < std::min(Hh_, Hh_ - dy); ++y)
+    for (int y = std::max(slices_.begin(sl), -dy); y < std::min(slices_.end(sl), Hh_ - dy); ++y)
       for (int x = std::max(0, -dx); x < std::min(W_, W_ - dx); ++x) {
         const std::size_t i = std::size_t(y) * W_ + x;
         if (!use_[i]) continue;
         add_entry(s, m, c, i, d, F_.data() + c * nt + i * P_,
-                  Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * P_, R[i]);
+                  Ht_.data() + c * nt + (std::size_t(y + dy) * W_ + x + dx) * P_, R[local(i)]);
       }
-    solve(s, m, V_.data() + (c * KK_ + d) * P_);
+    const std::size_t tt = std::size_t(T_) * T_;
+    if (m == 0) return;  // part stays 0
+    for (int j = 0; j < m; ++j) s.rows[j] = s.u.data() + std::size_t(j) * P_;
+    gram_(s.rows.data(), s.w.data(), m, T_, s.gram.data());
+    for (std::size_t j = 0; j < tt; ++j) part[j] = s.gram[j];
+    for (int t = 0; t < T_; ++t) part[tt + t] = s.b[t];
   }
 
-  // Every row of F, every column of H, every offset's V (solve_point: one of the above).
+  // Every point of grid rows [y0, y1): its row of F or its column of H (solve_point: one of
+  // the above).
   template <typename SolvePoint>
-  void solve_all(std::size_t count, SolvePoint solve_point) {
+  void solve_all(int y0, int y1, SolvePoint solve_point) {
 #pragma omp parallel
     {
       const DenormalsAsZero daz;
       Scratch& s = scratch_[omp_get_thread_num()];
 #pragma omp for schedule(static)
-      for (std::ptrdiff_t j = 0; j < std::ptrdiff_t(count); ++j) solve_point(std::size_t(j), s);
+      for (std::ptrdiff_t j = std::ptrdiff_t(y0) * W_; j < std::ptrdiff_t(y1) * W_; ++j)
+        solve_point(std::size_t(j), s);
     }
   }
+  // This process's rows of F, then every process's to every process.
   void solve_f(int c) {
-    solve_all(N_, [&](std::size_t i, Scratch& s) {
-      if (use_[i]) solve_f_point(c, i, s);
-    });
+    for (const int sl : mine_)
+      solve_all(slices_.begin(sl), slices_.end(sl), [&](std::size_t i, Scratch& s) {
+        if (use_[i]) solve_f_point(c, i, s);
+      });
+    share_rows(F_, c);
   }
   void solve_h(int c) {
-    solve_all(N_, [&](std::size_t o, Scratch& s) { solve_h_point(c, o, s); });
+    for (const int sl : mine_)
+      solve_all(slices_.begin(sl), slices_.end(sl),
+                [&](std::size_t o, Scratch& s) { solve_h_point(c, o, s); });
+    share_rows(Ht_, c);
   }
+  // Each offset's problem summed over the slices in slice order, on every process; then every
+  // process solves every offset (T x T each: little beside forming them).
   void solve_v(int c) {
-    solve_all(KK_, [&](std::size_t d, Scratch& s) { solve_v_offset(c, d, s); });
+    const std::size_t per = std::size_t(T_) * T_ + T_, n = KK_ * per;
+    std::vector<double> sum;
+    const int last = mpi::ordered_sum(slices_, sum, n, [&](int sl, std::span<double> part) {
+#pragma omp parallel
+      {
+        const DenormalsAsZero daz;
+        Scratch& s = scratch_[omp_get_thread_num()];
+#pragma omp for schedule(static)
+        for (std::ptrdiff_t d = 0; d < std::ptrdiff_t(KK_); ++d)
+          v_part(c, std::size_t(d), sl, s, part.data() + std::size_t(d) * per);
+      }
+    });
+    sum.resize(n);
+    mpi::broadcast(sum, last);
+#pragma omp parallel
+    {
+      const DenormalsAsZero daz;
+      Scratch& s = scratch_[omp_get_thread_num()];
+#pragma omp for schedule(static)
+      for (std::ptrdiff_t d = 0; d < std::ptrdiff_t(KK_); ++d) {
+        const double* a = sum.data() + std::size_t(d) * per;
+        const std::size_t tt = std::size_t(T_) * T_;
+        bool any = false;  // an offset no entry reaches keeps its V
+        for (std::size_t j = 0; j < tt; ++j) {
+          s.gram[j] = float(a[j]);
+          any = any || a[j] != 0;
+        }
+        for (int t = 0; t < T_; ++t) s.b[t] = float(a[tt + t]);
+        if (any) cd::nnls(s.gram.data(), s.b.data(), V_.data() + (c * KK_ + d) * P_, T_);
+      }
+    }
+  }
+  // Channel c's rows of `x` ([rgb][N][P]) from their processes to every process.
+  void share_rows(std::vector<float>& x, int c) {
+    if (mpi::size() == 1) return;
+    const std::span<float> plane(x.data() + c * N_ * P_, N_ * P_);
+    mpi::gather_rows(slices_, plane, std::size_t(W_) * P_);
+    mpi::broadcast(plane);
   }
 
   responses::Info info_;
@@ -381,9 +484,13 @@ class Engine {
   std::size_t N_, KK_;
   const std::vector<std::int32_t>& labels_;
   cd::GramFn gram_;
-  std::vector<float> data_;                    // [rgb][N][K*K]: R(i, d)
-  std::vector<float> by_exit_;                 // [rgb][N][K*K]: R(o - d, d), 0 outside
-  std::vector<float> by_offset_;               // [rgb][K*K][N]: R(i, d)
+  mpi::RowSlices slices_;
+  std::vector<int> mine_;                      // this process's slices
+  std::vector<int> local_row_;                 // per grid row: its place among this process's
+  std::size_t Nl_ = 0;                         // points of this process's rows
+  std::vector<float> data_;                    // [rgb][Nl][K*K]: R(i, d)
+  std::vector<float> by_exit_;                 // [rgb][Nl][K*K]: R(o - d, d), 0 outside
+  std::vector<float> by_offset_;               // [rgb][K*K][Nl]: R(i, d)
   std::vector<float> g_;                       // [C][rgb][K*K]
   std::vector<float> gram_w_, rhs_w_, err_w_;  // G^(2-alpha), G^(1-alpha), G^-alpha: as g_
   std::vector<float> point_w_;                 // 1 / ||R_i||^2, or 1
@@ -429,8 +536,12 @@ int knmf_terms_for_bytes(const responses::Info& info, int clusters, std::size_t 
 
 std::size_t knmf_memory_needed(const responses::Info& info, int terms, int threads) {
   const std::size_t n = std::size_t(info.width) * info.height, kk = info.window(), f = 4;
-  std::size_t bytes = 3 * 3 * n * kk * f;               // the responses, in three orders
-  bytes += 3 * 2 * n * terms * f + 3 * kk * terms * f;  // F, H, V
+  std::size_t rows = 0;  // this process's
+  const mpi::RowSlices slices(info.height);
+  for (const int s : slices.mine()) rows += slices.end(s) - slices.begin(s);
+  std::size_t bytes = 3 * 3 * rows * info.width * kk * f;  // its responses, in three orders
+  bytes += 2 * kk * (std::size_t(terms) * terms + terms) * sizeof(double);  // V's problems
+  bytes += 3 * 2 * n * terms * f + 3 * kk * terms * f;                      // F, H, V
   bytes += n * (2 * sizeof(double) + 1) + n * sizeof(double);
   bytes += std::size_t(std::max(1, threads)) * std::max(kk, n) * (terms + 2) * f;
   return bytes;
@@ -525,6 +636,7 @@ KnmfResult factor_knmf(const responses::Reader& r, const NmfKernels& k, const Kn
   }
   e.clear_stats();  // the per-point figures of the final factors
   for (int c = 0; c < 3; ++c) e.measure(c);
+  e.collect();
   summarise_responses(info, e.used(), e.err2(), e.ref2(), s);
   e.store(m);
   s.memory_planned = need;

@@ -52,9 +52,9 @@ struct KnmfOptions {
 };
 
 struct KnmfResult {
-  NmfModelData model;  // with V: model-knmf/1; error_history = the start's, then knmf's
-  NmfSummary start;    // nmf's figures at the start (V = 1)
-  NmfSummary summary;  // the final figures (iterations: knmf's own)
+  NmfModelData model;    // with V: model-knmf/1; error_history = the start's, then knmf's
+  NmfSummary start;      // nmf's figures at the start (V = 1)
+  NmfSummary summary;    // the final figures (iterations: knmf's own)
   int extrapolated = 0;  // extrapolation steps kept, over the channels
 };
 
@@ -73,7 +73,8 @@ KnmfResult factor_knmf(const responses::Reader& r, const NmfKernels& k, const Kn
 std::size_t knmf_bytes(const responses::Info& info, int terms, int clusters);
 int knmf_terms_for_bytes(const responses::Info& info, int clusters, std::size_t bytes);
 
-// Bytes factor_knmf needs for `info` beyond nmf's start, on `threads` threads.
+// Bytes factor_knmf needs for `info` beyond nmf's start, on `threads` threads, in this process
+// (its share of the responses, under MPI).
 std::size_t knmf_memory_needed(const responses::Info& info, int terms, int threads);
 
 }  // namespace tl::factor

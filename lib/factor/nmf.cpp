@@ -519,10 +519,10 @@ class Engine {
     return E;
   }
 
-  // Every process holds the whole F, H (and the per-point figures) on the root.
+  // Every process holds the whole F and H, the root the per-point figures too.
   void collect() {
     if (mpi::size() == 1) return;
-    mpi::gather_rows(slices_, F_, std::size_t(g_.W) * g_.T, 3, g_.N * g_.T);
+    if (!cd_buffers_) share_f();  // coordinate descent shared it after the last pass
     mpi::gather_rows(slices_, err2_, g_.W);
     mpi::gather_rows(slices_, ref2_, g_.W);
   }

@@ -1,5 +1,5 @@
 #!/usr/bin/env bats
-# The factor tools under mpirun (tl::mpi, docs/scaling.md): tsvd, cluster and nmf write the same
+# The factor tools under mpirun (tl::mpi, docs/scaling.md): tsvd, cluster, nmf and knmf write the same
 # file for any number of processes, the root alone writes, a failing process ends them all,
 # and a tool that does not share its work refuses to run as several copies. Skipped in a build
 # without MPI.
@@ -104,30 +104,51 @@ setup() {
   cmp one.h5 p3.h5
 }
 
-@test "pipelines/factor.mk LAUNCH runs cluster, nmf and tsvd under mpirun: the same files, nothing re-run" {
-  factor=(-f "$TL_SOURCE_DIR/pipelines/factor.mk" BIN="$TL_BIN" RESPONSES=t.h5 OUT=out CLUSTERS=1
-    TERMS=4)
-  run make "${factor[@]}" out/factor/model-tsvd.h5
+@test "knmf: mpirun -np 1 to 5 and 17 writes the single-process model, byte for byte" {
+  run cluster t.h5 --clusters 2 --eps 1e-4 -o c.h5 -q
   assert_success
-  cp out/factor/model-tsvd.h5 one.h5
-  cp out/factor/model-nmf.h5 one-nmf.h5
-  cp out/factor/clusters.h5 one-clusters.h5
-  rm out/factor/model-tsvd.h5 out/factor/model-tsvd.h5.json out/factor/clusters.h5.json \
-    out/factor/model-nmf.h5.json
-  touch out/factor/clusters.h5 out/factor/model-nmf.h5 -d '2000-01-01'
-  run make "${factor[@]}" out/factor/model-tsvd.h5 LAUNCH="${launch[*]} -np 3"
+  # 32 rows in 16 slices: rows r = 2 past each slice are read for its exit points; V sums over
+  # every slice. 17 processes leave one without rows.
+  for balance in responses none; do
+    args=(t.h5 --clusters c.h5 --terms 4 --start-iterations 12 --iterations 15 --tolerance 0
+      --balance "$balance")
+    run knmf "${args[@]}" -o "one-$balance.h5" -q
+    assert_success
+    for p in 1 2 3 4 5 17; do
+      [[ $balance == none && $p == 17 ]] && continue
+      run "${launch[@]}" -np "$p" "$TL_BIN/knmf" "${args[@]}" -o "p$p-$balance.h5" -q
+      assert_success
+      cmp "one-$balance.h5" "p$p-$balance.h5"
+      diff <(jq -c .stats "one-$balance.h5.json") <(jq -c .stats "p$p-$balance.h5.json")
+    done
+  done
+  [[ $(jq -r .timing.processes p4-none.h5.json) == 4 ]] || false
+}
+
+@test "pipelines/factor.mk LAUNCH runs cluster, nmf, knmf and tsvd under mpirun: the same files, nothing re-run" {
+  factor=(-f "$TL_SOURCE_DIR/pipelines/factor.mk" BIN="$TL_BIN" RESPONSES=t.h5 OUT=out CLUSTERS=1
+    TERMS=4 KNMF_ITERATIONS=10 KNMF_START_ITERATIONS=10)
+  models=(clusters model-nmf model-knmf model-tsvd)
+  targets=(out/factor/model-tsvd.h5 out/factor/model-knmf.h5)
+  run make "${factor[@]}" "${targets[@]}"
+  assert_success
+  for f in "${models[@]}"; do
+    cp "out/factor/$f.h5" "one-$f.h5"
+    rm "out/factor/$f.h5.json"
+    touch "out/factor/$f.h5" -d '2000-01-01'
+  done
+  run make "${factor[@]}" "${targets[@]}" LAUNCH="${launch[*]} -np 3"
   assert_success
   assert_output --partial "-np 3 $TL_BIN/cluster --params"
   assert_output --partial "-np 3 $TL_BIN/nmf --params"
+  assert_output --partial "-np 3 $TL_BIN/knmf --params"
   assert_output --partial "-np 3 $TL_BIN/tsvd t.h5"
-  cmp one-clusters.h5 out/factor/clusters.h5
-  cmp one-nmf.h5 out/factor/model-nmf.h5
-  cmp one.h5 out/factor/model-tsvd.h5
-  for f in clusters model-nmf model-tsvd; do
+  for f in "${models[@]}"; do
+    cmp "one-$f.h5" "out/factor/$f.h5"
     [[ $(jq -r .timing.processes "out/factor/$f.h5.json") == 3 ]] || false
   done
   # Another launcher is not a change: nothing to do with or without it.
-  run make -q "${factor[@]}" out/factor/model-tsvd.h5
+  run make -q "${factor[@]}" "${targets[@]}"
   assert_success
 }
 

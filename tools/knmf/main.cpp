@@ -8,6 +8,7 @@
 #include "factor/kernel_options.h"
 #include "factor/knmf.h"
 #include "io/manifest.h"
+#include "mpi/comm.h"
 #include "util/error.h"
 
 namespace fs = std::filesystem;
@@ -19,7 +20,9 @@ const char* kExamples =
     "  knmf truth.h5 --terms 8 -o model-knmf.h5\n"
     "      one cluster (the mean kernel of every point), 8 terms\n"
     "  knmf responses.h5 --clusters clusters.h5 --terms 12 -o model-knmf.h5\n"
-    "  sss-eval model-knmf.h5 responses.h5 -o errors.exr\n";
+    "  sss-eval model-knmf.h5 responses.h5 -o errors.exr\n"
+    "  mpirun -np 4 knmf responses.h5 --clusters clusters.h5 --terms 12 -o model-knmf.h5\n"
+    "      four processes, each holding a quarter of the responses; the same model\n";
 
 }  // namespace
 
@@ -31,6 +34,7 @@ int main(int argc, char** argv) {
                  "so relit images) and the per-response error (--alpha, --balance). Starts from "
                  "nmf's fit (V = 1).",
                  kExamples);
+  tool.distribute();
   fs::path responses_path, match_path;
   factor::KnmfOptions opt;
   factor::KernelOptions kernels;
@@ -98,6 +102,8 @@ int main(int argc, char** argv) {
       opt.terms = m.size;
     }
     const factor::KnmfResult res = factor::factor_knmf(r, k, opt, scaled(progress, 0.05, 1));
+    const io::Json processes = tool.processes_timing();
+    if (!mpi::root()) return;
     factor::write_nmf_model(out, res.model);
 
     const factor::NmfSummary& s = res.summary;
@@ -115,6 +121,7 @@ int main(int argc, char** argv) {
     m["balance"] = balance;
     m["extrapolation"] = opt.extrapolate;
     m.stats()["extrapolated_steps"] = res.extrapolated;
+    m.timing().update(processes);
     m.stats()["start"] = {{"iterations", res.start.iterations},
                           {"final_error", res.start.final_error},
                           {"relative_error_avg", res.start.relative_error_avg}};
