@@ -4,7 +4,7 @@
 # without mpirun and P = 1, 2, 4 under mpirun, each process one thread (OMP_NUM_THREADS=1) so
 # that P is the number of cores in use: the run's seconds, every process's peak resident
 # memory, whether the model is the single process's bytes, and the machine's load (1-minute
-# average) before and after; for nmf also the seconds per iteration. On a machine of C cores,
+# average) before and after; for nmf and knmf also the seconds per iteration. On a machine of C cores,
 # only P <= C is a speed figure.
 # Prints a Markdown table.
 #
@@ -33,6 +33,7 @@ TOOLS=(
   "tsvd|--rank 29"
   "cluster|--clusters 2"
   "nmf|--terms 16 --iterations 12 --tolerance 0"
+  "knmf|--terms 15 --start-iterations 4 --iterations 6 --tolerance 0"
 )
 
 per_iteration() {
