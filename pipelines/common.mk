@@ -22,8 +22,8 @@ SEED ?= 1
 PROGRESS ?=
 PARAMS := $(OUT)/params
 comma := ,
-# The launcher of the steps that share their work over MPI (docs/scaling.md): today cluster's,
-# nmf's, knmf's and tsvd's; the other steps run as one process. E.g. LAUNCH='mpirun -np 4', or in a SLURM allocation
+# The launcher of the steps that share their work over MPI (docs/scaling.md): the factor
+# steps, cluster, nmf, knmf, svd-ga and tsvd; the other steps run as one process. E.g. LAUNCH='mpirun -np 4', or in a SLURM allocation
 # LAUNCH='srun -n 8'. Empty (the default): one process. The model is the same bytes either way,
 # so changing LAUNCH re-runs nothing. Captures stay on the rig's machine.
 LAUNCH ?=

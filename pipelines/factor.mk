@@ -114,7 +114,7 @@ $(FACTOR)/model-knmf.h5: $(RESPONSES) $(FACTOR)/clusters.h5 $(FACTOR)/model-nmf.
 
 $(FACTOR)/model-svdga.h5: $(RESPONSES) $(PARAMS)/svdga.json $(BIN)/svd-ga
 	@mkdir -p $(@D)
-	$(BIN)/svd-ga --params $(PARAMS)/svdga.json $< -o $@ --overwrite $(PROGRESS)
+	$(LAUNCH) $(BIN)/svd-ga --params $(PARAMS)/svdga.json $< -o $@ --overwrite $(PROGRESS)
 	@touch $@
 
 $(FACTOR)/model-tsvd.h5: $(RESPONSES) $(FACTOR)/model-nmf.h5 $(BIN)/tsvd

@@ -17,6 +17,7 @@
 #include <pagmo/population.hpp>
 #include <pagmo/problem.hpp>
 
+#include "mpi/comm.h"
 #include "util/error.h"
 #include "util/rng.h"
 
@@ -24,7 +25,9 @@ namespace tl::factor {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
 
 // The support window of matrix row `row`: offsets dx in [x0, x1], dy in [y0, y1].
 struct Support {
@@ -67,54 +70,98 @@ Eigen::MatrixXd thin_q(const Eigen::MatrixXd& a) {
 
 // ---- Data ----
 
-SvdGaData make_svdga_data(const responses::Info& info, std::span<const float> responses,
-                          std::span<const std::uint8_t> valid) {
+namespace {
+
+// The rows, their slices and this process's share of them, from `valid`; R sized for it.
+SvdGaData shaped(const responses::Info& info, std::span<const std::uint8_t> valid) {
   if (std::string why; !info.IsValid(&why)) throw Error("svd-ga: " + why);
-  const std::size_t N = std::size_t(info.width) * info.height, n = info.window();
-  if (responses.size() != N * n * 3 || valid.size() != N)
-    throw Error("internal: svd-ga data of the wrong size");
   SvdGaData d;
   d.info = info;
   d.valid.assign(valid.begin(), valid.end());
-  for (std::size_t p = 0; p < N; ++p)
+  for (std::size_t p = 0; p < valid.size(); ++p)
     if (valid[p]) d.rows.push_back(std::int32_t(p));
   if (d.rows.empty())
     throw Error("the responses have no measured point (valid is 0 everywhere)",
                 "pass the responses.h5 of a measured sample");
-  for (auto& r : d.R) r.resize(d.m() * n);
-  for (std::size_t i = 0; i < d.m(); ++i) {
-    const float* src = responses.data() + std::size_t(d.rows[i]) * n * 3;
-    for (std::size_t k = 0; k < n; ++k)
-      for (int c = 0; c < 3; ++c) {
-        const float v = src[k * 3 + c];
-        if (!std::isfinite(v) || v < 0) {
-          const int p = d.rows[i];
-          throw Error("response (" + std::to_string(p % info.width) + ", " +
-                          std::to_string(p / info.width) + ") holds " +
-                          (std::isfinite(v) ? "a negative value" : "NaN or Inf"),
-                      "the data must be finite and non-negative; re-run the tool that wrote it");
-        }
-        d.R[c][i * n + k] = v;
-        d.channel_max[c] = std::max(d.channel_max[c], double(v));
+  const mpi::RowSlices even(int(d.m()));
+  for (int s = 0; s <= even.count(); ++s) d.bounds.push_back(even.begin(s));
+  for (const int s : even.mine())
+    for (int i = even.begin(s); i < even.end(s); ++i) d.held.push_back(i);
+  for (auto& r : d.R) r.resize(d.held.size() * d.n());
+  return d;
+}
+
+// Held row h from a point's responses as stored ([K*K][rgb]), checked.
+void take_row(SvdGaData& d, std::size_t h, const float* src) {
+  const std::size_t n = d.n();
+  for (std::size_t k = 0; k < n; ++k)
+    for (int c = 0; c < 3; ++c) {
+      const float v = src[k * 3 + c];
+      if (!std::isfinite(v) || v < 0) {
+        const int p = d.rows[d.held[h]];
+        throw Error("response (" + std::to_string(p % d.info.width) + ", " +
+                        std::to_string(p / d.info.width) + ") holds " +
+                        (std::isfinite(v) ? "a negative value" : "NaN or Inf"),
+                    "the data must be finite and non-negative; re-run the tool that wrote it");
       }
-  }
+      d.R[c][h * n + k] = v;
+    }
+}
+
+// Every channel's largest value over all processes' rows (maxima are exact in any order).
+void find_channel_max(SvdGaData& d) {
+  const mpi::RowSlices slices = d.slices();
+  std::vector<double> peak(std::size_t(slices.count()) * 3, 0.0);
+  std::size_t h = 0;
+  const std::size_t n = d.n();
+  for (const int s : slices.mine())
+    for (int i = slices.begin(s); i < slices.end(s); ++i, ++h)
+      for (std::size_t k = 0; k < n; ++k)
+        for (int c = 0; c < 3; ++c)
+          peak[std::size_t(s) * 3 + c] =
+              std::max(peak[std::size_t(s) * 3 + c], double(d.R[c][h * n + k]));
+  mpi::share(slices, peak, 3);
+  for (int s = 0; s < slices.count(); ++s)
+    for (int c = 0; c < 3; ++c) d.channel_max[c] = std::max(d.channel_max[c], peak[s * 3 + c]);
   for (int c = 0; c < 3; ++c)
     if (!(d.channel_max[c] > 0))
       throw Error("colour channel " + std::to_string(c) + " of the responses is zero everywhere",
                   "the transforms scale by each channel's maximum; pass measured responses");
+}
+
+}  // namespace
+
+SvdGaData make_svdga_data(const responses::Info& info, std::span<const float> responses,
+                          std::span<const std::uint8_t> valid) {
+  const std::size_t N = std::size_t(info.width) * info.height, n = info.window();
+  if (responses.size() != N * n * 3 || valid.size() != N)
+    throw Error("internal: svd-ga data of the wrong size");
+  SvdGaData d = shaped(info, valid);
+  for (std::size_t h = 0; h < d.held.size(); ++h)
+    take_row(d, h, responses.data() + std::size_t(d.rows[d.held[h]]) * n * 3);
+  find_channel_max(d);
   return d;
 }
 
 SvdGaData read_svdga_data(const responses::Reader& r, const Progress& progress) {
   const responses::Info& in = r.info();
-  std::vector<float> all(in.row_floats() * in.height);
+  SvdGaData d = shaped(in, r.valid());
+  // The grid rows that hold this process's matrix rows, a block of them at a time.
   const int block = std::max(1, int((std::size_t(64) << 20) / (in.row_floats() * 4)));
-  for (int y = 0; y < in.height; y += block) {
-    const int n = std::min(block, in.height - y);
-    r.read_rows(y, n, std::span(all).subspan(in.row_floats() * y, in.row_floats() * n));
-    report(progress, double(y + n) / in.height, "reading responses");
+  std::vector<float> rows;
+  std::size_t h = 0;
+  while (h < d.held.size()) {
+    const int y0 = d.rows[d.held[h]] / in.width;
+    const int n = std::min(block, in.height - y0);
+    rows.resize(in.row_floats() * n);
+    r.read_rows(y0, n, rows);
+    for (; h < d.held.size() && d.rows[d.held[h]] / in.width < y0 + n; ++h)
+      take_row(d, h,
+               rows.data() + std::size_t(d.rows[d.held[h]] - y0 * in.width) * in.window() * 3);
+    report(progress, double(h) / double(d.held.size()), "reading responses");
   }
-  return make_svdga_data(in, all, r.valid());
+  find_channel_max(d);
+  return d;
 }
 
 SvdGaData subsample_rows(const SvdGaData& d, std::size_t rows, std::uint64_t seed) {
@@ -130,26 +177,51 @@ SvdGaData subsample_rows(const SvdGaData& d, std::size_t rows, std::uint64_t see
   s.info = d.info;
   s.valid = d.valid;
   s.channel_max = d.channel_max;
-  const std::size_t n = d.n();
-  for (int c = 0; c < 3; ++c) s.R[c].resize(rows * n);
-  for (std::size_t i = 0; i < rows; ++i) {
-    s.rows.push_back(d.rows[idx[i]]);
-    for (int c = 0; c < 3; ++c)
-      std::copy_n(d.R[c].data() + idx[i] * n, n, s.R[c].data() + i * n);
+  // The subset of each slice stays a slice, with the process that held it.
+  const mpi::RowSlices from = d.slices();
+  s.bounds.assign(1, 0);
+  std::size_t next = 0;
+  for (int sl = 0; sl < from.count(); ++sl) {
+    while (next < idx.size() && idx[next] < std::size_t(from.end(sl))) ++next;
+    s.bounds.push_back(int(next));
   }
+  std::vector<std::size_t> held_at(d.m(), 0);  // where a held row of d is, by matrix row
+  for (std::size_t h = 0; h < d.held.size(); ++h) held_at[d.held[h]] = h;
+  const mpi::RowSlices to = s.slices();
+  for (const int sl : to.mine())
+    for (int i = to.begin(sl); i < to.end(sl); ++i) s.held.push_back(i);
+  const std::size_t n = d.n();
+  for (int c = 0; c < 3; ++c) s.R[c].resize(s.held.size() * n);
+  for (std::size_t i = 0; i < rows; ++i) s.rows.push_back(d.rows[idx[i]]);
+  for (std::size_t h = 0; h < s.held.size(); ++h)
+    for (int c = 0; c < 3; ++c)
+      std::copy_n(d.R[c].data() + held_at[idx[s.held[h]]] * n, n, s.R[c].data() + h * n);
   return s;
 }
 
 // ---- Rank-K fit ----
 
 RankFit fit_rank(std::span<const float> A, std::size_t M, std::size_t n, int terms,
-                 const RankOptions& opt, std::vector<double>* basis) {
+                 const RankOptions& opt, std::vector<double>* basis, const mpi::RowSlices* given) {
   if (terms < 1 || std::size_t(terms) > std::min(M, n))
-    throw Error("cannot fit " + std::to_string(terms) + " terms to a " + std::to_string(M) +
-                    " x " + std::to_string(n) + " matrix",
+    throw Error("cannot fit " + std::to_string(terms) + " terms to a " + std::to_string(M) + " x " +
+                    std::to_string(n) + " matrix",
                 "terms must be 1..min(rows, K*K)");
-  if (A.size() != M * n) throw Error("internal: fit_rank: matrix of the wrong size");
-  const std::size_t b = std::min({n, M, std::size_t(terms) + std::size_t(std::max(0, opt.oversample))});
+  if (!given && mpi::size() > 1) throw Error("internal: fit_rank of a whole matrix under MPI");
+  const mpi::RowSlices slices = given ? *given : mpi::RowSlices(int(M));
+  if (std::size_t(slices.end(slices.count() - 1)) != M)
+    throw Error("internal: fit_rank: slices of another matrix");
+  // Where each of this process's slices begins in A (its rows, in slice order).
+  std::vector<std::size_t> at(slices.count(), 0);
+  std::size_t held = 0;
+  for (const int s : slices.mine()) {
+    at[s] = held;
+    held += slices.end(s) - slices.begin(s);
+  }
+  if (!given) held = M;  // alone: A is whole
+  if (A.size() != held * n) throw Error("internal: fit_rank: matrix of the wrong size");
+  const std::size_t b =
+      std::min({n, M, std::size_t(terms) + std::size_t(std::max(0, opt.oversample))});
   Eigen::MatrixXd V(n, b);
   if (basis && basis->size() == n * b) {
     V = Eigen::Map<const Eigen::MatrixXd>(basis->data(), n, b);
@@ -159,25 +231,39 @@ RankFit fit_rank(std::span<const float> A, std::size_t M, std::size_t n, int ter
       for (std::size_t i = 0; i < n; ++i) V(i, j) = rng.normal();
   }
   V = thin_q(V);
-  std::vector<float> Vf(n * b), Y(M * b), Z(n * b);
+  // Every product over the rows is taken slice by slice, with the same calls for any number of
+  // processes: Y = A V row by row; Z = A^T Y as each slice's product, in doubles, added in
+  // slice order (mpi::ordered_sum).
+  std::vector<float> Vf(n * b), Y(held * b), Z(n * b);
+  auto rows_of = [&](int s) { return int(slices.end(s) - slices.begin(s)); };
   auto to_float = [&] {  // row-major n x b for sgemm
     for (std::size_t i = 0; i < n; ++i)
       for (std::size_t j = 0; j < b; ++j) Vf[i * b + j] = float(V(i, j));
   };
-  auto times_v = [&] {  // Y = A V
+  auto times_v = [&] {  // Y = A V, this process's rows
     to_float();
-    cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, int(M), int(b), int(n), 1.0f, A.data(),
-                int(n), Vf.data(), int(b), 0.0f, Y.data(), int(b));
+    for (const int s : slices.mine())
+      if (rows_of(s) > 0)
+        cblas_sgemm(CblasRowMajor, CblasNoTrans, CblasNoTrans, rows_of(s), int(b), int(n), 1.0f,
+                    A.data() + at[s] * n, int(n), Vf.data(), int(b), 0.0f, Y.data() + at[s] * b,
+                    int(b));
+  };
+  auto slice_z = [&](int s, std::span<double> part) {  // slice s's A^T Y
+    if (rows_of(s) == 0) return;
+    cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, int(n), int(b), rows_of(s), 1.0f,
+                A.data() + at[s] * n, int(n), Y.data() + at[s] * b, int(b), 0.0f, Z.data(), int(b));
+    for (std::size_t k = 0; k < n * b; ++k) part[k] = Z[k];
   };
   RankFit out;
-  std::vector<double> prev(terms, 0.0);
+  std::vector<double> prev(terms, 0.0), zsum;
   for (out.iterations = 1; out.iterations <= opt.max_iterations; ++out.iterations) {
     times_v();
-    cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, int(n), int(b), int(M), 1.0f, A.data(),
-                int(n), Y.data(), int(b), 0.0f, Z.data(), int(b));
+    const int last = mpi::ordered_sum(slices, zsum, n * b, slice_z);
+    zsum.resize(n * b);
+    mpi::broadcast(zsum, last);
     Eigen::MatrixXd Zd(n, b);
     for (std::size_t i = 0; i < n; ++i)
-      for (std::size_t j = 0; j < b; ++j) Zd(i, j) = Z[i * b + j];
+      for (std::size_t j = 0; j < b; ++j) Zd(i, j) = zsum[i * b + j];
     // Ritz values of A^T A on the block (sorted, so rotations inside the block of nearly equal
     // singular values do not look like change) decide convergence.
     const Eigen::MatrixXd H = V.transpose() * Zd;
@@ -194,11 +280,20 @@ RankFit fit_rank(std::span<const float> A, std::size_t M, std::size_t n, int ter
     if (prev[0] == 0 || change <= opt.tolerance * prev[0]) break;
   }
   out.iterations = std::min(out.iterations, opt.max_iterations);
-  // Rayleigh-Ritz: A V = Q R, R = U S W^T gives A ~ (Q U) S (V W)^T.
+  // Rayleigh-Ritz: A V = Q R, R = U S W^T gives A ~ (Q U) S (V W)^T. Y is M x b, small: every
+  // process gathers it whole and does the same.
   times_v();
+  std::vector<float> whole(M * b);
+  for (const int s : slices.mine())
+    std::copy_n(Y.data() + at[s] * b, std::size_t(rows_of(s)) * b,
+                whole.data() + std::size_t(slices.begin(s)) * b);
+  if (mpi::size() > 1) {
+    mpi::gather_rows(slices, whole, b);
+    mpi::broadcast(whole);
+  }
   Eigen::MatrixXd Yd(M, b);
   for (std::size_t i = 0; i < M; ++i)
-    for (std::size_t j = 0; j < b; ++j) Yd(i, j) = Y[i * b + j];
+    for (std::size_t j = 0; j < b; ++j) Yd(i, j) = whole[i * b + j];
   Eigen::HouseholderQR<Eigen::MatrixXd> qy(Yd);
   const Eigen::MatrixXd Q = qy.householderQ() * Eigen::MatrixXd::Identity(M, b);
   const Eigen::MatrixXd R = qy.matrixQR().topRows(b).triangularView<Eigen::Upper>();
@@ -223,41 +318,53 @@ RankFit fit_rank(std::span<const float> A, std::size_t M, std::size_t n, int ter
 SvdGaEvaluator::SvdGaEvaluator(const SvdGaData& data, int terms, RankOptions opt)
     : d_(data), terms_(terms), opt_(opt) {
   if (terms < 1 || std::size_t(terms) > data.n())
-    throw Error("terms must be 1..K*K = " + std::to_string(data.n()) + ", got " +
-                    std::to_string(terms),
-                "a response has K*K offsets, so it holds at most K*K terms");
+    throw Error(
+        "terms must be 1..K*K = " + std::to_string(data.n()) + ", got " + std::to_string(terms),
+        "a response has K*K offsets, so it holds at most K*K terms");
   if (std::size_t(terms) > data.m())
     throw Error(std::to_string(terms) + " terms exceed the " + std::to_string(data.m()) +
                     " measured points",
                 "use fewer terms");
-  work_.resize(data.m() * data.n());
-  recon_.resize(data.m() * data.n());
+  work_.resize(data.held.size() * data.n());
+  recon_.resize(data.held.size() * data.n());
 }
 
 double SvdGaEvaluator::fit_channel(const Transform& t, int c, RankFit* keep) {
-  const std::size_t M = d_.m(), n = d_.n();
+  const std::size_t M = d_.m(), n = d_.n(), held = d_.held.size();
   const Transform::Coefficients coef = t.coefficients(c, d_.info.kernel_size);
   const float* R = d_.R[c].data();
 #pragma omp parallel for schedule(static)
-  for (std::size_t i = 0; i < M; ++i) {
+  for (std::size_t i = 0; i < held; ++i) {
     std::copy_n(R + i * n, n, work_.data() + i * n);
     forward_row(coef, std::span(work_.data() + i * n, n));
   }
-  RankFit fit = fit_rank(work_, M, n, terms_, opt_, &basis_[c]);
+  const mpi::RowSlices slices = d_.slices();
+  RankFit fit = fit_rank(work_, M, n, terms_, opt_, &basis_[c], &slices);
   iterations_ += fit.iterations;
   std::vector<float> G(std::size_t(terms_) * n);  // s_j v_j
   for (int j = 0; j < terms_; ++j)
     for (std::size_t k = 0; k < n; ++k) G[j * n + k] = float(fit.s[j]) * fit.v[j * n + k];
-  cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, int(M), int(n), terms_, 1.0f,
-              fit.f.data(), int(M), G.data(), int(n), 0.0f, recon_.data(), int(n));
-  std::vector<double> err(M);
+  // This process's rows of the model, slice by slice; their errors summed per slice in row
+  // order, and the slices' sums in slice order: any thread count, any number of processes.
+  std::vector<double> err(held), per_slice(slices.count(), 0.0);
+  std::size_t h = 0;
+  for (const int s : slices.mine()) {
+    const int rows = slices.end(s) - slices.begin(s);
+    if (rows > 0)
+      cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, rows, int(n), terms_, 1.0f,
+                  fit.f.data() + slices.begin(s), int(M), G.data(), int(n), 0.0f,
+                  recon_.data() + h * n, int(n));
 #pragma omp parallel for schedule(static)
-  for (std::size_t i = 0; i < M; ++i) {
-    inverse_row(coef, std::span(recon_.data() + i * n, n));
-    err[i] = row_error(d_.info, d_.rows[i], recon_.data() + i * n, R + i * n);
+    for (std::size_t i = h; i < h + rows; ++i) {
+      inverse_row(coef, std::span(recon_.data() + i * n, n));
+      err[i] = row_error(d_.info, d_.rows[d_.held[i]], recon_.data() + i * n, R + i * n);
+    }
+    per_slice[s] = std::accumulate(err.begin() + h, err.begin() + h + rows, 0.0);
+    h += rows;
   }
+  mpi::share(slices, per_slice, 1);
   if (keep) *keep = std::move(fit);
-  return std::accumulate(err.begin(), err.end(), 0.0);  // row order: any thread count
+  return std::accumulate(per_slice.begin(), per_slice.end(), 0.0);
 }
 
 double SvdGaEvaluator::rmse(const Transform& t) {
@@ -295,6 +402,7 @@ SvdGaModelData SvdGaEvaluator::model(const Transform& t) {
 
 double svdga_rmse_exact(const SvdGaData& d, const Transform& t, int terms) {
   if (std::string why; !t.IsValid(&why)) throw Error("svd-ga: " + why);
+  if (d.held.size() != d.m()) throw Error("internal: svdga_rmse_exact needs every row");
   const std::size_t M = d.m(), n = d.n();
   double sum = 0;
   for (int c = 0; c < 3; ++c) {
@@ -352,8 +460,10 @@ bool SvdGaOptions::IsValid(std::string* error) const {
 
 std::string SvdGaSummary::BriefReport() const {
   char buf[256];
-  std::snprintf(buf, sizeof buf, "%d generations (%s), %lld evaluations, RMSE %.6g (%.3g%% below ID0's)",
-                generations, stopped_by.c_str(), static_cast<long long>(evaluations), rmse, 100 * gain_over_id0);
+  std::snprintf(buf, sizeof buf,
+                "%d generations (%s), %lld evaluations, RMSE %.6g (%.3g%% below ID0's)",
+                generations, stopped_by.c_str(), static_cast<long long>(evaluations), rmse,
+                100 * gain_over_id0);
   return buf;
 }
 
@@ -407,16 +517,17 @@ pagmo::algorithm make_algorithm(const std::string& name, int genes, unsigned see
     return pagmo::algorithm{pagmo::cmaes(1, -1, -1, -1, -1, 0.3, 1e-9, 1e-9, true, true, seed)};
   if (name == "de") return pagmo::algorithm{pagmo::de(1, 0.8, 0.9, 2, 1e-9, 1e-9, seed)};
   // Mutation rate 1/genes: with 2-6 genes, pagmo's default 0.02 would hardly ever mutate.
-  return pagmo::algorithm{pagmo::sga(1, 0.9, 10, 1.0 / genes, 20, 2, "sbx", "polynomial",
-                                     "tournament", seed)};
+  return pagmo::algorithm{
+      pagmo::sga(1, 0.9, 10, 1.0 / genes, 20, 2, "sbx", "polynomial", "tournament", seed)};
 }
 
-unsigned fold_seed(std::uint64_t seed) { return unsigned(seed ^ (seed >> 32)); }
+unsigned fold_seed(std::uint64_t seed) {
+  return unsigned(seed ^ (seed >> 32));
+}
 
 }  // namespace
 
-SvdGaResult factor_svdga(const SvdGaData& data, const SvdGaOptions& opt,
-                         const Progress& progress) {
+SvdGaResult factor_svdga(const SvdGaData& data, const SvdGaOptions& opt, const Progress& progress) {
   const auto start = Clock::now();
   if (std::string why; !opt.IsValid(&why))
     throw Error("svd-ga: " + why, "see svd-ga --help for the ranges");
@@ -438,8 +549,8 @@ SvdGaResult factor_svdga(const SvdGaData& data, const SvdGaOptions& opt,
     const pagmo::problem prob{Problem{&search}};
     const unsigned seed = fold_seed(opt.seed);
     pagmo::population pop{prob, pagmo::population::size_type(opt.population), seed};
-    pagmo::algorithm algo = make_algorithm(opt.algorithm, Transform::gene_count(opt.transform),
-                                           seed + 1);
+    pagmo::algorithm algo =
+        make_algorithm(opt.algorithm, Transform::gene_count(opt.transform), seed + 1);
     double best_f = pop.champion_f()[0];
     int stalled = 0;
     s.stopped_by = "generations";
@@ -467,9 +578,9 @@ SvdGaResult factor_svdga(const SvdGaData& data, const SvdGaOptions& opt,
       // The paper's fmincon step: a bounded local search from the GA's best.
       pagmo::population local{prob, 0u, seed};
       local.push_back(x, pop.champion_f());
-      local = pagmo::algorithm{pagmo::compass_search(unsigned(opt.refine_evaluations), 0.1, 1e-4,
-                                                     0.5)}
-                  .evolve(local);
+      local =
+          pagmo::algorithm{pagmo::compass_search(unsigned(opt.refine_evaluations), 0.1, 1e-4, 0.5)}
+              .evolve(local);
       if (local.champion_f()[0] < best_f) x = local.champion_x(), best_f = local.champion_f()[0];
     }
     s.search_rmse = best_f;

@@ -27,30 +27,41 @@
 
 #include "factor/svdga_model.h"
 #include "factor/svdga_transform.h"
+#include "mpi/slices.h"
 #include "responses/responses.h"
 #include "util/progress.h"
 
 namespace tl::factor {
 
 // The per-channel data matrices.
+//
+// Under MPI (mpi/slices.h) the matrix rows are cut into fixed slices, slice s on process
+// s mod P, and each process holds its slices' rows alone: every sum over the rows is formed
+// per slice and the slices' sums added in slice order, so the results do not depend on P.
+// Alone, a process holds every row, in order.
 struct SvdGaData {
   responses::Info info;
   std::vector<std::uint8_t> valid;      // [H][W]
   std::vector<std::int32_t> rows;       // grid point (y * W + x) of each matrix row, ascending
-  std::array<std::vector<float>, 3> R;  // [c][row][K*K]
+  std::vector<int> bounds;              // slice s: matrix rows [bounds[s], bounds[s + 1])
+  std::vector<std::int32_t> held;       // the matrix rows this process holds, in slice order
+  std::array<std::vector<float>, 3> R;  // [c][held row][K*K]
   std::array<double, 3> channel_max{};  // largest value of each channel (of the full data)
 
   std::size_t m() const { return rows.size(); }
   std::size_t n() const { return info.window(); }
+  mpi::RowSlices slices() const { return mpi::RowSlices(bounds); }
 };
 
-// From responses [H][W][K][K][3] and valid [H][W]. Throws tl::Error for NaN, Inf or negative
-// values, sizes that disagree, or no measured point.
+// From responses [H][W][K][K][3] and valid [H][W] (this process's rows of them). Throws
+// tl::Error for NaN, Inf or negative values, sizes that disagree, or no measured point.
 SvdGaData make_svdga_data(const responses::Info& info, std::span<const float> responses,
                           std::span<const std::uint8_t> valid);
-// Reads the responses of `r` (all in memory: 4 * W*H*K*K*3 bytes, twice while loading a block).
+// Reads this process's rows of the responses of `r` (alone, all of them, in memory:
+// 4 * W*H*K*K*3 bytes).
 SvdGaData read_svdga_data(const responses::Reader& r, const Progress& progress = {});
 // A seeded subset of `rows` rows (all when rows >= M), in grid order; channel maxima kept.
+// Each row stays with the process and the slice that held it.
 SvdGaData subsample_rows(const SvdGaData& d, std::size_t rows, std::uint64_t seed);
 
 // The leading `terms` singular triplets of one M x n float matrix (row-major).
@@ -66,10 +77,13 @@ struct RankFit {
   int iterations = 0;
 };
 // `basis` (n x b column-major, b = block size) is the start and receives the final subspace;
-// an empty one starts from a fixed pseudo-random block. Throws tl::Error when terms < 1 or
+// an empty one starts from a fixed pseudo-random block. With `slices`, A holds this
+// process's rows of them (SvdGaData::held) and the fit is collective; without, A is whole and
+// is taken in mpi::RowSlices(M). f is whole either way. Throws tl::Error when terms < 1 or
 // terms > min(M, n).
 RankFit fit_rank(std::span<const float> A, std::size_t M, std::size_t n, int terms,
-                 const RankOptions& opt, std::vector<double>* basis = nullptr);
+                 const RankOptions& opt, std::vector<double>* basis = nullptr,
+                 const mpi::RowSlices* slices = nullptr);
 
 // Scores chromosomes on one data set, each evaluation warm-started from the last.
 class SvdGaEvaluator {
@@ -94,7 +108,7 @@ class SvdGaEvaluator {
 };
 
 // RMSE of the same chromosome with an exact, full SVD (Eigen BDCSVD, double) of each
-// transformed channel: the reference the fast fit is checked against.
+// transformed channel: the reference the fast fit is checked against. One process only.
 double svdga_rmse_exact(const SvdGaData& data, const Transform& t, int terms);
 
 struct SvdGaBounds {
@@ -123,14 +137,14 @@ struct SvdGaOptions {
 };
 
 struct SvdGaSummary {
-  double rmse = 0;          // final model, all rows
-  double search_rmse = 0;   // the best chromosome's fitness in the search (on its rows)
-  double ga_rmse = 0;       // before the refinement
+  double rmse = 0;         // final model, all rows
+  double search_rmse = 0;  // the best chromosome's fitness in the search (on its rows)
+  double ga_rmse = 0;      // before the refinement
   // The same terms without a transformation (ID0), all rows: what the search bought is
   // gain_over_id0 = (id0_rmse - rmse) / id0_rmse (0 for ID0 itself).
   double id0_rmse = 0, gain_over_id0 = 0;
   int generations = 0;
-  std::string stopped_by;   // "stall", "generations", "no search"
+  std::string stopped_by;  // "stall", "generations", "no search"
   std::int64_t evaluations = 0;
   std::size_t rows = 0, search_rows = 0;
   double seconds = 0, search_seconds = 0;

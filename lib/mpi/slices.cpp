@@ -29,7 +29,16 @@ RowSlices::RowSlices(int rows, int most, int unit) : rows_(rows), unit_(unit) {
   count_ = std::min((rows + unit - 1) / unit, most);
 }
 
+RowSlices::RowSlices(std::vector<int> begins) : begins_(std::move(begins)) {
+  const bool ordered = std::ranges::is_sorted(begins_);
+  if (begins_.size() < 2 || begins_.size() > 4001 || begins_.front() != 0 || !ordered)
+    throw Error("internal: row slices of " + std::to_string(begins_.size()) + " bounds");
+  rows_ = begins_.back();
+  count_ = int(begins_.size()) - 1;
+}
+
 int RowSlices::begin(int s) const {
+  if (!begins_.empty()) return begins_[s];
   const int units = (rows_ + unit_ - 1) / unit_;
   return std::min(rows_, unit_ * int(std::int64_t(s) * units / count_));
 }

@@ -21,6 +21,9 @@ class RowSlices {
   // pass), min(ceil(rows / unit), most) of them, as even as whole units allow.
   // The messages of ordered_sum, gather_rows and share use tags below 8192.
   RowSlices(int rows, int most = 16, int unit = 1);
+  // Slices with given bounds: slice s is rows [begins[s], begins[s + 1]), which may be empty
+  // (a subset of the rows of other slices); at least one slice, at most 4000.
+  explicit RowSlices(std::vector<int> begins);
   int count() const { return count_; }
   int begin(int s) const;  // first row of slice s; begin(count()) == rows
   int end(int s) const { return begin(s + 1); }
@@ -32,6 +35,7 @@ class RowSlices {
 
  private:
   int rows_ = 0, count_ = 0, unit_ = 1;
+  std::vector<int> begins_;  // given bounds, when not empty
 };
 
 // Collective. `sum` (size n) becomes the sum over the slices, in slice order, of what

@@ -53,6 +53,23 @@ TEST(RowSlices, InUnitsBeginOnWholeUnits) {
   EXPECT_THROW(RowSlices(4, 16, 0), Error);
 }
 
+TEST(RowSlices, GivenBoundsMayLeaveSlicesEmpty) {
+  const RowSlices slices(std::vector<int>{0, 3, 3, 7});
+  EXPECT_EQ(slices.count(), 3);
+  EXPECT_EQ(slices.begin(1), 3);
+  EXPECT_EQ(slices.end(1), 3);
+  EXPECT_EQ(slices.end(2), 7);
+  EXPECT_EQ(slices.rows_mine(), 7);
+  std::vector<double> values{1, 2, 3};
+  share(slices, values, 1);
+  std::vector<double> sum;
+  ordered_sum(slices, sum, 1, [&](int s, std::span<double> part) { part[0] = s; });
+  EXPECT_EQ(sum[0], 3.0);
+  EXPECT_THROW(RowSlices(std::vector<int>{0}), Error);
+  EXPECT_THROW(RowSlices(std::vector<int>{1, 3}), Error);
+  EXPECT_THROW(RowSlices(std::vector<int>{0, 4, 3}), Error);
+}
+
 // The sum is each slice's from zero, added in slice order: not one running sum over the rows.
 TEST(OrderedSum, AddsEachSlicesSumInSliceOrder) {
   const RowSlices slices(40, 4);

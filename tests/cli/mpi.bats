@@ -1,5 +1,5 @@
 #!/usr/bin/env bats
-# The factor tools under mpirun (tl::mpi, docs/scaling.md): tsvd, cluster, nmf and knmf write the same
+# The factor tools under mpirun (tl::mpi, docs/scaling.md): cluster, nmf, knmf, svd-ga and tsvd write the same
 # file for any number of processes, the root alone writes, a failing process ends them all,
 # and a tool that does not share its work refuses to run as several copies. Skipped in a build
 # without MPI.
@@ -125,11 +125,29 @@ setup() {
   [[ $(jq -r .timing.processes p4-none.h5.json) == 4 ]] || false
 }
 
-@test "pipelines/factor.mk LAUNCH runs cluster, nmf, knmf and tsvd under mpirun: the same files, nothing re-run" {
+@test "svd-ga: mpirun -np 1 to 5 and 17 writes the single-process model, byte for byte" {
+  # 1024 matrix rows in 16 slices; every fitness evaluation sums over all of them. With
+  # --fitness-rows the search's rows stay with the processes that hold them.
+  for rows in 0 300; do
+    args=(t.h5 --terms 3 --population 8 --generations 3 --fitness-rows "$rows")
+    run svd-ga "${args[@]}" -o "one-$rows.h5" -q
+    assert_success
+    for p in 1 2 3 4 5 17; do
+      [[ $rows == 300 && $p == 17 ]] && continue
+      run "${launch[@]}" -np "$p" "$TL_BIN/svd-ga" "${args[@]}" -o "p$p-$rows.h5" -q
+      assert_success
+      cmp "one-$rows.h5" "p$p-$rows.h5"
+      diff <(jq -c .stats "one-$rows.h5.json") <(jq -c .stats "p$p-$rows.h5.json")
+    done
+  done
+  [[ $(jq -r .timing.processes p4-0.h5.json) == 4 ]] || false
+}
+
+@test "pipelines/factor.mk LAUNCH runs the factor steps under mpirun: the same files, nothing re-run" {
   factor=(-f "$TL_SOURCE_DIR/pipelines/factor.mk" BIN="$TL_BIN" RESPONSES=t.h5 OUT=out CLUSTERS=1
-    TERMS=4 KNMF_ITERATIONS=10 KNMF_START_ITERATIONS=10)
-  models=(clusters model-nmf model-knmf model-tsvd)
-  targets=(out/factor/model-tsvd.h5 out/factor/model-knmf.h5)
+    TERMS=4 KNMF_ITERATIONS=10 KNMF_START_ITERATIONS=10 SVDGA_POPULATION=6 SVDGA_GENERATIONS=2)
+  models=(clusters model-nmf model-knmf model-svdga model-tsvd)
+  targets=(out/factor/model-tsvd.h5 out/factor/model-knmf.h5 out/factor/model-svdga.h5)
   run make "${factor[@]}" "${targets[@]}"
   assert_success
   for f in "${models[@]}"; do
@@ -142,6 +160,7 @@ setup() {
   assert_output --partial "-np 3 $TL_BIN/cluster --params"
   assert_output --partial "-np 3 $TL_BIN/nmf --params"
   assert_output --partial "-np 3 $TL_BIN/knmf --params"
+  assert_output --partial "-np 3 $TL_BIN/svd-ga --params"
   assert_output --partial "-np 3 $TL_BIN/tsvd t.h5"
   for f in "${models[@]}"; do
     cmp "one-$f.h5" "out/factor/$f.h5"

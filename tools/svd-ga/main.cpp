@@ -8,6 +8,7 @@
 #include "factor/svdga.h"
 #include "factor/tsvd.h"
 #include "io/manifest.h"
+#include "mpi/comm.h"
 #include "util/error.h"
 
 namespace fs = std::filesystem;
@@ -23,7 +24,9 @@ const char* kExamples =
     "  svd-ga responses.h5 --algorithm cmaes --fitness-rows 2000 --seed 7 -o model-svdga.h5\n"
     "      search with CMA-ES on 2000 seeded rows; the final model uses every row\n"
     "  svd-ga truth.h5 --match model-nmf.h5 -o model-svdga.h5\n"
-    "      as many terms as fit in model-nmf.h5's storage (equal-storage comparisons)\n";
+    "      as many terms as fit in model-nmf.h5's storage (equal-storage comparisons)\n"
+    "  mpirun -np 4 svd-ga responses.h5 -o model-svdga.h5\n"
+    "      four processes share every fitness evaluation; the same model\n";
 
 }  // namespace
 
@@ -33,6 +36,7 @@ int main(int argc, char** argv) {
                  "R'(xi, d) tuned by a genetic algorithm, then K rank-1 terms per colour channel, "
                  "each the best rank-1 fit of the residual of the terms before.",
                  kExamples);
+  tool.distribute();
   fs::path responses_path, match_path;
   factor::SvdGaOptions opt;
   int fitness_rows = 0;
@@ -40,9 +44,9 @@ int main(int argc, char** argv) {
       .add_option("responses", responses_path, "Input responses.h5 (responses/1)")
       ->required();
   tool.describe_output("Output model-svdga.h5 (a manifest is written beside it as .json)");
-  auto* terms = tool.option("--terms", opt.terms,
-                            "Rank-1 terms K per colour channel (1..kernel_size^2)", INT32_MIN,
-                            INT32_MAX);
+  auto* terms =
+      tool.option("--terms", opt.terms, "Rank-1 terms K per colour channel (1..kernel_size^2)",
+                  INT32_MIN, INT32_MAX);
   auto* match = tool.option("--match", match_path,
                             "A model of the same responses: take the most terms whose float32 "
                             "storage, K (N + 1 + K^2) per channel, does not exceed its factored "
@@ -59,8 +63,7 @@ int main(int argc, char** argv) {
   tool.option("--stall-tolerance", opt.stall_tolerance,
               "An improvement lowers the best RMSE by more than this fraction");
   tool.option("--fitness-rows", fitness_rows,
-              "Rows (measured points) the search scores, a seeded subsample; 0: all", 0,
-              INT32_MAX);
+              "Rows (measured points) the search scores, a seeded subsample; 0: all", 0, INT32_MAX);
   tool.option("--refine", opt.refine_evaluations,
               "Evaluations of the bounded local refinement (compass search) of the best; 0: none",
               0, 1000000);
@@ -101,6 +104,8 @@ int main(int argc, char** argv) {
     Progress progress = tool.progress();
     const factor::SvdGaData data = factor::read_svdga_data(r, scaled(progress, 0, 0.05));
     const factor::SvdGaResult res = factor::factor_svdga(data, opt, scaled(progress, 0.05, 1));
+    const io::Json processes = tool.processes_timing();
+    if (!mpi::root()) return;
     factor::write_svdga_model(out, res.model);
 
     const factor::SvdGaSummary& s = res.summary;
@@ -139,9 +144,11 @@ int main(int argc, char** argv) {
                  {"original_bytes_double", original * sizeof(double)},
                  {"compression_ratio", double(values) / double(original)}};
     if (!match_path.empty()) m.stats()["matched_bytes"] = matched_bytes;
-    m.timing().update({{"seconds",
-                   std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()},
-                  {"search_seconds", s.search_seconds}});
+    m.timing().update(
+        {{"seconds",
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count()},
+         {"search_seconds", s.search_seconds}});
+    m.timing().update(processes);
     m.write(io::manifest_path(out));
     tool.note("ID" + std::to_string(opt.transform) + ", " + s.BriefReport() + "; compression 1/" +
               std::to_string(int(std::lround(double(original) / double(values)))) + " in " +
