@@ -4,11 +4,13 @@
 # without mpirun and P = 1, 2, 4 under mpirun, each process one thread (OMP_NUM_THREADS=1) so
 # that P is the number of cores in use: the run's seconds, every process's peak resident
 # memory, whether the model is the single process's bytes, and the machine's load (1-minute
-# average) before and after; for nmf and knmf also the seconds per iteration. On a machine of C cores,
+# average) before and after; for nmf and knmf also the seconds per iteration, for svd-ga per
+# fitness evaluation of its search. On a machine of C cores,
 # only P <= C is a speed figure.
 # Prints a Markdown table.
 #
-#   bench/scaling.sh [OUT]     (default out/scaling; about 8 minutes on 2 cores)
+#   bench/scaling.sh [OUT]     (default out/scaling; about 10 minutes on 2 cores)
+#   ONLY="nmf knmf" bench/scaling.sh   (those tools alone)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 OUT=${1:-out/scaling}
@@ -34,15 +36,20 @@ TOOLS=(
   "cluster|--clusters 2"
   "nmf|--terms 16 --iterations 12 --tolerance 0"
   "knmf|--terms 15 --start-iterations 4 --iterations 6 --tolerance 0"
+  "svd-ga|--terms 5 --population 10 --generations 2 --refine 0"
 )
 
+# nmf's and knmf's seconds per iteration; svd-ga's search seconds per fitness evaluation.
 per_iteration() {
-  jq -r 'if .timing.seconds_per_iteration then .timing.seconds_per_iteration * 1000 | round / 1000 else "-" end' "$1"
+  jq -r 'if .timing.seconds_per_iteration then .timing.seconds_per_iteration * 1000 | round / 1000
+    elif .timing.search_seconds and .stats.evaluations > 1 then .timing.search_seconds / (.stats.evaluations - 1) * 1000 | round / 1000
+    else "-" end' "$1"
 }
 echo "| tool | processes | seconds | s/iteration | peak memory per process (MB) | same model | load before, after | cores |"
 echo "|---|---|---|---|---|---|---|---|"
 for t in "${TOOLS[@]}"; do
   IFS='|' read -r tool args <<< "$t"
+  [[ -z ${ONLY:-} || " $ONLY " == *" $tool "* ]] || continue
   read -ra extra <<< "$args"
   one=$OUT/$tool-one.h5
   # Removed first: a re-run that writes the same model keeps the old manifest, and its timing.

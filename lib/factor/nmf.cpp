@@ -530,33 +530,31 @@ class Engine {
  private:
   // The tiles of block row `by`: pass()'s work for them, in tile_err_ and part_.
   void pass_block(int by, bool update_f, bool accumulate) {
-    {
-      const float* R = src_.block(by);
+    const float* R = src_.block(by);
 #pragma omp parallel for schedule(static)
-      for (int bx = 0; bx < g_.ntx; ++bx) {
-        const DenormalsAsZero daz;  // util/denormals.h: every thread alike
-        Workspace& w = ws_[omp_get_thread_num()];
-        const Tile t = tile_at(g_, by, bx);
-        const int no = t.no();
-        clear_r(w, t, 2 * no);  // the Q half is overwritten by sgemm
-        for (int c = 0; c < 3; ++c) {
-          gather(t, c, w);
-          if (update_f) {
-            if (!cd_) product(t, w);  // coordinate descent uses R only
-            band(t, c, R, w, kCopy);
-            if (cd_)
-              solve_rows(t, c, w);
-            else
-              update_rows(t, c, w);
-          }
-          product(t, w);
-          tile_err_[bx * 3 + c] = band(t, c, R, w, update_f ? kSums : kCopyAndSums);
-          if (accumulate)
-            // [F_I^T R | F_I^T Q]: this tile's share of both sums for H, kept apart so that
-            // the shares are added in tile order below, whatever thread made them.
-            cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, g_.T, 2 * no, t.ni(), 1.0f,
-                        w.fi.data(), g_.T, w.band.data(), 2 * no, 0.0f, partial(bx, c), 2 * no);
+    for (int bx = 0; bx < g_.ntx; ++bx) {
+      const DenormalsAsZero daz;  // util/denormals.h: every thread alike
+      Workspace& w = ws_[omp_get_thread_num()];
+      const Tile t = tile_at(g_, by, bx);
+      const int no = t.no();
+      clear_r(w, t, 2 * no);  // the Q half is overwritten by sgemm
+      for (int c = 0; c < 3; ++c) {
+        gather(t, c, w);
+        if (update_f) {
+          if (!cd_) product(t, w);  // coordinate descent uses R only
+          band(t, c, R, w, kCopy);
+          if (cd_)
+            solve_rows(t, c, w);
+          else
+            update_rows(t, c, w);
         }
+        product(t, w);
+        tile_err_[bx * 3 + c] = band(t, c, R, w, update_f ? kSums : kCopyAndSums);
+        if (accumulate)
+          // [F_I^T R | F_I^T Q]: this tile's share of both sums for H, kept apart so that
+          // the shares are added in tile order below, whatever thread made them.
+          cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, g_.T, 2 * no, t.ni(), 1.0f,
+                      w.fi.data(), g_.T, w.band.data(), 2 * no, 0.0f, partial(bx, c), 2 * no);
       }
     }
   }

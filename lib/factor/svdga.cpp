@@ -325,14 +325,13 @@ SvdGaEvaluator::SvdGaEvaluator(const SvdGaData& data, int terms, RankOptions opt
     throw Error(std::to_string(terms) + " terms exceed the " + std::to_string(data.m()) +
                     " measured points",
                 "use fewer terms");
-  work_.resize(data.held.size() * data.n());
-  recon_.resize(data.held.size() * data.n());
 }
 
 double SvdGaEvaluator::fit_channel(const Transform& t, int c, RankFit* keep) {
   const std::size_t M = d_.m(), n = d_.n(), held = d_.held.size();
   const Transform::Coefficients coef = t.coefficients(c, d_.info.kernel_size);
   const float* R = d_.R[c].data();
+  work_.resize(held * n);  // on the first fit: an evaluator made only to check costs nothing
 #pragma omp parallel for schedule(static)
   for (std::size_t i = 0; i < held; ++i) {
     std::copy_n(R + i * n, n, work_.data() + i * n);
@@ -344,8 +343,9 @@ double SvdGaEvaluator::fit_channel(const Transform& t, int c, RankFit* keep) {
   std::vector<float> G(std::size_t(terms_) * n);  // s_j v_j
   for (int j = 0; j < terms_; ++j)
     for (std::size_t k = 0; k < n; ++k) G[j * n + k] = float(fit.s[j]) * fit.v[j * n + k];
-  // This process's rows of the model, slice by slice; their errors summed per slice in row
-  // order, and the slices' sums in slice order: any thread count, any number of processes.
+  // This process's rows of the model, slice by slice, into work_ (the fit is done with it);
+  // their errors summed per slice in row order, and the slices' sums in slice order: any
+  // thread count, any number of processes.
   std::vector<double> err(held), per_slice(slices.count(), 0.0);
   std::size_t h = 0;
   for (const int s : slices.mine()) {
@@ -353,11 +353,11 @@ double SvdGaEvaluator::fit_channel(const Transform& t, int c, RankFit* keep) {
     if (rows > 0)
       cblas_sgemm(CblasRowMajor, CblasTrans, CblasNoTrans, rows, int(n), terms_, 1.0f,
                   fit.f.data() + slices.begin(s), int(M), G.data(), int(n), 0.0f,
-                  recon_.data() + h * n, int(n));
+                  work_.data() + h * n, int(n));
 #pragma omp parallel for schedule(static)
     for (std::size_t i = h; i < h + rows; ++i) {
-      inverse_row(coef, std::span(recon_.data() + i * n, n));
-      err[i] = row_error(d_.info, d_.rows[d_.held[i]], recon_.data() + i * n, R + i * n);
+      inverse_row(coef, std::span(work_.data() + i * n, n));
+      err[i] = row_error(d_.info, d_.rows[d_.held[i]], work_.data() + i * n, R + i * n);
     }
     per_slice[s] = std::accumulate(err.begin() + h, err.begin() + h + rows, 0.0);
     h += rows;
@@ -542,9 +542,12 @@ SvdGaResult factor_svdga(const SvdGaData& data, const SvdGaOptions& opt, const P
   if (opt.transform == 0) {
     s.stopped_by = "no search";
   } else {
-    const SvdGaData sub = subsample_rows(data, opt.fitness_rows, opt.seed);
-    s.search_rows = sub.m();
-    SvdGaEvaluator eval(sub, opt.terms, opt.rank);
+    // Scoring every row, the search reads the data itself rather than a copy.
+    const bool sampled = opt.fitness_rows > 0 && opt.fitness_rows < data.m();
+    const SvdGaData sub = sampled ? subsample_rows(data, opt.fitness_rows, opt.seed) : SvdGaData{};
+    const SvdGaData& scored = sampled ? sub : data;
+    s.search_rows = scored.m();
+    SvdGaEvaluator eval(scored, opt.terms, opt.rank);
     Search search(eval, opt.transform, opt.bounds, data.info.kernel_size, data.channel_max);
     const pagmo::problem prob{Problem{&search}};
     const unsigned seed = fold_seed(opt.seed);

@@ -103,7 +103,7 @@ class SvdGaEvaluator {
   int terms_;
   RankOptions opt_;
   std::array<std::vector<double>, 3> basis_;
-  std::vector<float> work_, recon_;
+  std::vector<float> work_;  // this process's rows, transformed, then their model
   std::int64_t evaluations_ = 0, iterations_ = 0;
 };
 
