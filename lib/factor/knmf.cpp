@@ -384,7 +384,8 @@ class Engine {
   }
 
   // V at offset d, slice sl's part of its problem: entries i of the slice's rows with i + d
-  // inside the grid, u = F_i .* H_{i+d}; A (T x T) then b (T) into `part`, as doubles.
+  // inside the grid, u = F_i .* H_{i+d}; A (T x T), b (T) and the count of entries into
+  // `part`, as doubles.
   TL_CLONES void v_part(int c, std::size_t d, int sl, Scratch& s, double* part) {
     const std::size_t nt = N_ * P_;
     const int dx = int(d % K_) - rad_, dy = int(d / K_) - rad_;
@@ -404,6 +405,7 @@ class Engine {
     gram_(s.rows.data(), s.w.data(), m, T_, s.gram.data());
     for (std::size_t j = 0; j < tt; ++j) part[j] = s.gram[j];
     for (int t = 0; t < T_; ++t) part[tt + t] = s.b[t];
+    part[tt + T_] = m;
   }
 
   // Every point of grid rows [y0, y1): its row of F or its column of H (solve_point: one of
@@ -436,7 +438,7 @@ class Engine {
   // Each offset's problem summed over the slices in slice order, on every process; then every
   // process solves every offset (T x T each: little beside forming them).
   void solve_v(int c) {
-    const std::size_t per = std::size_t(T_) * T_ + T_, n = KK_ * per;
+    const std::size_t per = std::size_t(T_) * T_ + T_ + 1, n = KK_ * per;
     std::vector<double> sum;
     const int last = mpi::ordered_sum(slices_, sum, n, [&](int sl, std::span<double> part) {
 #pragma omp parallel
@@ -458,13 +460,10 @@ class Engine {
       for (std::ptrdiff_t d = 0; d < std::ptrdiff_t(KK_); ++d) {
         const double* a = sum.data() + std::size_t(d) * per;
         const std::size_t tt = std::size_t(T_) * T_;
-        bool any = false;  // an offset no entry reaches keeps its V
-        for (std::size_t j = 0; j < tt; ++j) {
-          s.gram[j] = float(a[j]);
-          any = any || a[j] != 0;
-        }
+        if (a[tt + T_] == 0) continue;  // no entry reaches the offset: its V stays
+        for (std::size_t j = 0; j < tt; ++j) s.gram[j] = float(a[j]);
         for (int t = 0; t < T_; ++t) s.b[t] = float(a[tt + t]);
-        if (any) cd::nnls(s.gram.data(), s.b.data(), V_.data() + (c * KK_ + d) * P_, T_);
+        cd::nnls(s.gram.data(), s.b.data(), V_.data() + (c * KK_ + d) * P_, T_);
       }
     }
   }
@@ -536,12 +535,16 @@ int knmf_terms_for_bytes(const responses::Info& info, int clusters, std::size_t 
 
 std::size_t knmf_memory_needed(const responses::Info& info, int terms, int threads) {
   const std::size_t n = std::size_t(info.width) * info.height, kk = info.window(), f = 4;
-  std::size_t rows = 0;  // this process's
+  std::size_t rows = 0;  // of the process with the most, so that every process decides alike
   const mpi::RowSlices slices(info.height);
-  for (const int s : slices.mine()) rows += slices.end(s) - slices.begin(s);
+  for (int q = 0; q < mpi::size(); ++q) {
+    std::size_t mine = 0;
+    for (int s = q; s < slices.count(); s += mpi::size()) mine += slices.end(s) - slices.begin(s);
+    rows = std::max(rows, mine);
+  }
   std::size_t bytes = 3 * 3 * rows * info.width * kk * f;  // its responses, in three orders
-  bytes += 2 * kk * (std::size_t(terms) * terms + terms) * sizeof(double);  // V's problems
-  bytes += 3 * 2 * n * terms * f + 3 * kk * terms * f;                      // F, H, V
+  bytes += 2 * kk * (std::size_t(terms) * terms + terms + 1) * sizeof(double);  // V's problems
+  bytes += 3 * 2 * n * terms * f + 3 * kk * terms * f;                          // F, H, V
   bytes += n * (2 * sizeof(double) + 1) + n * sizeof(double);
   bytes += std::size_t(std::max(1, threads)) * std::max(kk, n) * (terms + 2) * f;
   return bytes;

@@ -73,8 +73,8 @@ KnmfResult factor_knmf(const responses::Reader& r, const NmfKernels& k, const Kn
 std::size_t knmf_bytes(const responses::Info& info, int terms, int clusters);
 int knmf_terms_for_bytes(const responses::Info& info, int clusters, std::size_t bytes);
 
-// Bytes factor_knmf needs for `info` beyond nmf's start, on `threads` threads, in this process
-// (its share of the responses, under MPI).
+// Bytes factor_knmf needs for `info` beyond nmf's start, on `threads` threads, in a process
+// (under MPI its share of the responses: the figure of the process with the most).
 std::size_t knmf_memory_needed(const responses::Info& info, int terms, int threads);
 
 }  // namespace tl::factor

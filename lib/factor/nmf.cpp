@@ -415,8 +415,10 @@ void clear_r(Workspace& w, const Tile& t, int ld) {
 // with them updates its rows of F; the sums for H that a slice's tiles make reach r rows past
 // it, so each slice sums its own from zero (acc_) and the owner of a row adds every slice's
 // share of it in slice order (fold()), then updates H on its rows. Every process holds the
-// whole of F and H, shared after each half-step that changes them: the tiles of a block row
-// read H r rows beyond it, and coordinate descent's H half reads F r rows beyond its columns.
+// whole of H, shared after each H half-step (the tiles of a block row read H r rows beyond it),
+// and of F, shared after each pass with coordinate descent (whose H half reads F r rows beyond
+// its columns) and at the end with the multiplicative updates (whose passes read only their
+// own rows of F).
 // Alone, the process does the same additions, so the model's bytes do not depend on the
 // number of processes.
 class Engine {
@@ -1118,12 +1120,19 @@ std::size_t nmf_memory_needed(const responses::Info& info, const NmfOptions& opt
   const std::size_t f = sizeof(float), nt = g.N * g.T;
   std::size_t bytes = kBaseline;
   bytes += 4 * 3 * nt * f;  // F, H, F^T R, F^T Q
-  std::size_t rows = 0;     // this process's
-  for (const int s : slices.mine()) {
-    rows += slices.end(s) - slices.begin(s);
-    // The slice's sums for H over the rows it reaches.
-    bytes += std::size_t(reach_hi(slices, g, s) - reach_lo(slices, g, s)) * g.W * 2 * 3 * g.T * f;
+  // The process with the largest share, so that every process plans alike: all stream, or
+  // none, and a budget too small is every process's error.
+  std::size_t share = 0;
+  for (int q = 0; q < mpi::size(); ++q) {
+    std::size_t rows = 0, sums = 0;
+    for (int s = q; s < slices.count(); s += mpi::size()) {
+      rows += slices.end(s) - slices.begin(s);
+      // The slice's sums for H over the rows it reaches.
+      sums += std::size_t(reach_hi(slices, g, s) - reach_lo(slices, g, s)) * g.W * 2 * 3 * g.T * f;
+    }
+    share = std::max(share, sums + (streamed ? 0 : rows * g.W * 3 * g.KK * f));
   }
+  bytes += share;
   bytes += g.N * (2 * sizeof(double) + 2 + 2 * sizeof(std::int32_t));  // per point
   bytes += std::size_t(g.ntx) * 3 * g.T * 2 * g.max_no * f;            // tile shares of a block row
   bytes += std::size_t(std::max(1, threads)) *
@@ -1135,7 +1144,7 @@ std::size_t nmf_memory_needed(const responses::Info& info, const NmfOptions& opt
       std::size_t(clusters) * 3 * f * (2 * g.KK + g.K * (g.K + 2 * std::min(g.b + 2 * g.r, g.W)));
   bytes += std::size_t(g.W) * g.KK * 3 * f;  // one row as read
   // Streaming: one block (the minimum; a second one when it fits lets reading overlap).
-  bytes += streamed ? std::size_t(g.b) * g.W * 3 * g.KK * f : rows * g.W * 3 * g.KK * f;
+  if (streamed) bytes += std::size_t(g.b) * g.W * 3 * g.KK * f;
   return bytes;
 }
 
@@ -1224,7 +1233,7 @@ NmfResult factor_nmf(const responses::Reader& r, const NmfKernels& k, const NmfO
     if (s.converged) break;
   }
 
-  e.collect();  // the root's model and figures are whole; the others' F is in part
+  e.collect();  // F and H whole on every process, the per-point figures on the root
   summarise_responses(info, e.used(), e.err2(), e.ref2(), s);
 
   m.info = info;

@@ -143,8 +143,9 @@ void summarise_responses(const responses::Info& info, const std::vector<std::uin
 void describe_nmf_fit(io::Manifest& m, const NmfModelData& model, const NmfKernels& k,
                       const NmfSummary& s, double seconds);
 
-// Bytes factor_nmf needs for `info` in this process, with the responses in memory (its rows of
-// them, under MPI) or streamed, running on `threads` threads.
+// Bytes factor_nmf needs for `info` in a process, with the responses in memory (under MPI its
+// rows of them: the figure of the process with the most, so that all decide alike) or
+// streamed, running on `threads` threads.
 std::size_t nmf_memory_needed(const responses::Info& info, const NmfOptions& opt, int clusters,
                               bool streamed, int threads);
 

@@ -53,12 +53,12 @@ struct SvdGaData {
   mpi::RowSlices slices() const { return mpi::RowSlices(bounds); }
 };
 
-// From responses [H][W][K][K][3] and valid [H][W] (this process's rows of them). Throws
-// tl::Error for NaN, Inf or negative values, sizes that disagree, or no measured point.
+// From responses [H][W][K][K][3] and valid [H][W], all of them; this process keeps its rows.
+// Throws tl::Error for NaN, Inf or negative values, sizes that disagree, or no measured point.
 SvdGaData make_svdga_data(const responses::Info& info, std::span<const float> responses,
                           std::span<const std::uint8_t> valid);
-// Reads this process's rows of the responses of `r` (alone, all of them, in memory:
-// 4 * W*H*K*K*3 bytes).
+// Reads this process's rows of the responses of `r` (alone, all of them), into memory: 4 K*K 3
+// bytes a measured point held, and a read buffer of 64 MB.
 SvdGaData read_svdga_data(const responses::Reader& r, const Progress& progress = {});
 // A seeded subset of `rows` rows (all when rows >= M), in grid order; channel maxima kept.
 // Each row stays with the process and the slice that held it.

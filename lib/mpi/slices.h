@@ -4,8 +4,9 @@
 //
 // A sum over the grid is formed slice by slice, each slice's from zero, and the slices' sums
 // are added in slice order: the same additions for any number of processes, so a result's
-// bytes do not depend on it (MPI's own reductions may associate in any order). The count of
-// slices is fixed by the grid alone; more processes than slices wait.
+// bytes do not depend on it (MPI's own reductions may associate in any order). The slices are
+// fixed by the data alone (the rows, and a tool's own unit of them), never by the number of
+// processes; more processes than slices wait.
 
 #include <cstddef>
 #include <functional>
