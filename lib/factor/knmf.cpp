@@ -469,10 +469,7 @@ class Engine {
   }
   // Channel c's rows of `x` ([rgb][N][P]) from their processes to every process.
   void share_rows(std::vector<float>& x, int c) {
-    if (mpi::size() == 1) return;
-    const std::span<float> plane(x.data() + c * N_ * P_, N_ * P_);
-    mpi::gather_rows(slices_, plane, std::size_t(W_) * P_);
-    mpi::broadcast(plane);
+    mpi::share_rows(slices_, std::span(x).subspan(c * N_ * P_, N_ * P_), std::size_t(W_) * P_);
   }
 
   responses::Info info_;

@@ -588,10 +588,7 @@ class Engine {
         }
       }
     }
-    if (mpi::size() > 1) {
-      mpi::gather_rows(slices_, H_, g_.W, 3 * g_.T, g_.N);
-      mpi::broadcast(H_);
-    }
+    mpi::share_rows(slices_, H_, g_.W, 3 * g_.T, g_.N);
   }
 
   std::vector<float>& F() {
@@ -902,9 +899,7 @@ class Engine {
 
   // Every process's rows of F to every process.
   void share_f() {
-    if (mpi::size() == 1) return;
-    mpi::gather_rows(slices_, F_, std::size_t(g_.W) * g_.T, 3, g_.N * g_.T);
-    mpi::broadcast(F_);
+    mpi::share_rows(slices_, F_, std::size_t(g_.W) * g_.T, 3, g_.N * g_.T);
   }
 
   Geometry g_;

@@ -287,10 +287,7 @@ RankFit fit_rank(std::span<const float> A, std::size_t M, std::size_t n, int ter
   for (const int s : slices.mine())
     std::copy_n(Y.data() + at[s] * b, std::size_t(rows_of(s)) * b,
                 whole.data() + std::size_t(slices.begin(s)) * b);
-  if (mpi::size() > 1) {
-    mpi::gather_rows(slices, whole, b);
-    mpi::broadcast(whole);
-  }
+  mpi::share_rows(slices, whole, b);
   Eigen::MatrixXd Yd(M, b);
   for (std::size_t i = 0; i < M; ++i)
     for (std::size_t j = 0; j < b; ++j) Yd(i, j) = whole[i * b + j];

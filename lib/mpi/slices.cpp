@@ -140,6 +140,12 @@ void gather_rows(const RowSlices& slices, std::span<double> data, std::size_t ro
   gather_rows_of(slices, data, row_size, planes, plane_stride);
 }
 
+void share_rows(const RowSlices& slices, std::span<float> data, std::size_t row_size, int planes,
+                std::size_t plane_stride) {
+  gather_rows(slices, data, row_size, planes, plane_stride);
+  broadcast(data, 0);
+}
+
 void share(const RowSlices& slices, std::span<double> values, std::size_t per_slice) {
   if (values.size() != std::size_t(slices.count()) * per_slice)
     throw Error("internal: share of " + std::to_string(values.size()) + " values for " +

@@ -57,6 +57,10 @@ void gather_rows(const RowSlices& slices, std::span<float> data, std::size_t row
                  int planes = 1, std::size_t plane_stride = 0);
 void gather_rows(const RowSlices& slices, std::span<double> data, std::size_t row_size,
                  int planes = 1, std::size_t plane_stride = 0);
+// Collective. As gather_rows, and then every process holds every row (the root's data is
+// broadcast): the factors that every process reads whole.
+void share_rows(const RowSlices& slices, std::span<float> data, std::size_t row_size,
+                int planes = 1, std::size_t plane_stride = 0);
 
 // Collective. `values` holds `per_slice` values for each slice, in slice order, and each
 // process has filled those of its slices; afterwards every process holds all of them.

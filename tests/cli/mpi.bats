@@ -22,6 +22,17 @@ setup() {
   rig-sim truth "$materials/checker4.json" -o t.h5 -q
 }
 
+# same_model P ONE OUT TOOL ARGS...: TOOL ARGS under P processes writes OUT, the same bytes as
+# the single process's ONE, with the same stats in its manifest.
+same_model() {
+  local p=$1 one=$2 out=$3 tool=$4
+  shift 4
+  run "${launch[@]}" -np "$p" "$TL_BIN/$tool" "$@" -o "$out" -q
+  assert_success
+  cmp "$one" "$out"
+  diff <(jq -c .stats "$one.json") <(jq -c .stats "$out.json")
+}
+
 @test "tsvd: mpirun -np 1 to 4 writes the single-process model, byte for byte" {
   run tsvd t.h5 --rank 6 -o one.h5 -q
   assert_success
@@ -54,11 +65,8 @@ setup() {
     run cluster t.h5 --clusters 2 --kernel "$kernel" --eps 1e-4 -o "one-$kernel.h5" -q
     assert_success
     for p in 2 3 4; do
-      run "${launch[@]}" -np "$p" "$TL_BIN/cluster" t.h5 --clusters 2 --kernel "$kernel" \
-        --eps 1e-4 -o "p$p-$kernel.h5" -q
-      assert_success
-      cmp "one-$kernel.h5" "p$p-$kernel.h5"
-      diff <(jq -c .stats "one-$kernel.h5.json") <(jq -c .stats "p$p-$kernel.h5.json")
+      same_model "$p" "one-$kernel.h5" "p$p-$kernel.h5" cluster t.h5 --clusters 2 \
+        --kernel "$kernel" --eps 1e-4
     done
   done
   [[ $(jq -r .timing.processes p4-max.h5.json) == 4 ]] || false
@@ -79,10 +87,7 @@ setup() {
     assert_success
     # 32 rows in tiles of 8: 4 slices of block rows; the fifth process has none.
     for p in 1 2 3 4 5; do
-      run "${launch[@]}" -np "$p" "$TL_BIN/nmf" "${args[@]}" -o "p$p-$scheme.h5" -q
-      assert_success
-      cmp "one-$scheme.h5" "p$p-$scheme.h5"
-      diff <(jq -c .stats "one-$scheme.h5.json") <(jq -c .stats "p$p-$scheme.h5.json")
+      same_model "$p" "one-$scheme.h5" "p$p-$scheme.h5" nmf "${args[@]}"
     done
   done
   [[ $(jq -r .timing.processes p4-cd.h5.json) == 4 ]] || false
@@ -116,10 +121,7 @@ setup() {
     assert_success
     for p in 1 2 3 4 5 17; do
       [[ $balance == none && $p == 17 ]] && continue
-      run "${launch[@]}" -np "$p" "$TL_BIN/knmf" "${args[@]}" -o "p$p-$balance.h5" -q
-      assert_success
-      cmp "one-$balance.h5" "p$p-$balance.h5"
-      diff <(jq -c .stats "one-$balance.h5.json") <(jq -c .stats "p$p-$balance.h5.json")
+      same_model "$p" "one-$balance.h5" "p$p-$balance.h5" knmf "${args[@]}"
     done
   done
   [[ $(jq -r .timing.processes p4-none.h5.json) == 4 ]] || false
@@ -134,10 +136,7 @@ setup() {
     assert_success
     for p in 1 2 3 4 5 17; do
       [[ $rows == 300 && $p == 17 ]] && continue
-      run "${launch[@]}" -np "$p" "$TL_BIN/svd-ga" "${args[@]}" -o "p$p-$rows.h5" -q
-      assert_success
-      cmp "one-$rows.h5" "p$p-$rows.h5"
-      diff <(jq -c .stats "one-$rows.h5.json") <(jq -c .stats "p$p-$rows.h5.json")
+      same_model "$p" "one-$rows.h5" "p$p-$rows.h5" svd-ga "${args[@]}"
     done
   done
   [[ $(jq -r .timing.processes p4-0.h5.json) == 4 ]] || false
